@@ -1,0 +1,328 @@
+"""Case files: TOML validated into a frozen, typed configuration.
+
+A case is a TOML file (built-in ones live in ``emps/cases``). Every key is documented in the README
+("Case-file reference"). ``--set a.b=VALUE`` overrides any key by its dotted name; VALUE is read as
+a TOML value, and a bare word as a string. Errors are raised as ``CaseError`` with one line that
+names the key and what is wrong.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS
+from .pressure import PRESSURE_MODELS
+
+
+class CaseError(ValueError):
+    """Bad case input; ``str(err)`` is the one-line message shown to the user."""
+
+
+Positive = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
+
+
+class Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class CaseInfo(Section):
+    name: str = "case"
+    description: str = ""
+    dim: Literal[2, 3] = 2
+
+
+class TimeCfg(Section):
+    end: Positive = 1.0  #: s, simulated end time
+    cfl: Annotated[float, Field(gt=0, le=1)] = 0.2  #: dt <= cfl * l0 / (c + |u|max)
+    viscous_number: Annotated[float, Field(gt=0, le=0.5)] = 0.125  #: dt <= k l0^2 / nu
+    fixed_step: Positive | None = None  #: s; when set, dt is fixed (and must satisfy the limits)
+    max_step: Positive | None = None  #: s, upper bound of the adaptive step
+
+
+class FluidCfg(Section):
+    density: Positive = 1000.0  #: kg/m^3
+    viscosity: NonNeg = 1e-6  #: kinematic, m^2/s
+    gravity: list[float] = [0.0, -9.8]  #: m/s^2, one component per dimension
+    sound_speed: Positive = 20.0  #: m/s, numerical sound speed
+
+
+class ResolutionCfg(Section):
+    l0: Positive = 0.012  #: m, particle spacing
+
+
+class KernelCfg(Section):
+    radius_density: Annotated[float, Field(gt=1, le=8)] = 3.5  #: re / l0 for eq 5
+    radius_gradient: Annotated[float, Field(gt=1, le=8)] = 3.5  #: re / l0 for eq 7 / 13
+    radius_laplacian: Annotated[float, Field(gt=1, le=8)] = 3.5  #: re / l0 for eq 8 / 17
+
+
+class PressureCfg(Section):
+    model: str = "hyperbolic"
+    surface_threshold: Annotated[float, Field(gt=0, lt=1)] = 0.97  #: beta
+    delta: Annotated[float, Field(gt=0, le=5)] = 0.25  #: Delta of eq 18
+    reference_pressure: NonNeg | None = None  #: P0 of eq 18, Pa (default: see docs)
+    zero_pressure_ratio: Annotated[float, Field(gt=0, lt=1)] | None = None  #: n_fs / n0
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v):
+        if v not in PRESSURE_MODELS:
+            raise ValueError(f"unknown pressure model {v!r}; choose one of {', '.join(PRESSURE_MODELS)}")
+        return v
+
+
+class GradientCfg(Section):
+    model: str = "sum"
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v):
+        if v not in GRADIENT_MODELS:
+            raise ValueError(f"unknown gradient model {v!r}; choose one of {', '.join(GRADIENT_MODELS)}")
+        return v
+
+
+class LaplacianCfg(Section):
+    model: str = "standard"
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v):
+        if v not in LAPLACIAN_MODELS:
+            raise ValueError(f"unknown Laplacian model {v!r}; choose one of {', '.join(LAPLACIAN_MODELS)}")
+        return v
+
+
+class CollisionCfg(Section):
+    distance: Annotated[float, Field(gt=0, lt=1)] = 0.5  #: in l0
+    restitution: Annotated[float, Field(ge=0, le=1)] = 0.2
+
+
+WALL_MODELS = ("particles",)
+
+
+class WallCfg(Section):
+    model: str = "particles"
+    layers: Annotated[int, Field(ge=1, le=20)] | None = None  #: total wall + dummy layers (default: derived)
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v):
+        if v not in WALL_MODELS:
+            raise ValueError(f"unknown wall model {v!r}; choose one of {', '.join(WALL_MODELS)}")
+        return v
+
+
+class NeighboursCfg(Section):
+    interval: Annotated[int, Field(ge=1, le=1000)] = 12  #: steps between list rebuilds
+    skin: Annotated[float, Field(ge=0, le=5)] = 0.6  #: in l0
+
+
+class Block(Section):
+    min: list[float]
+    max: list[float]
+
+
+class GeometryCfg(Section):
+    tank: list[Positive]  #: m, inner size of the tank (origin at the inner bottom-left corner)
+    fluid: list[Block]
+
+
+class Probe(Section):
+    name: str
+    kind: Literal["pressure", "front"]
+    point: list[float] | None = None  #: m, for pressure probes
+
+    @model_validator(mode="after")
+    def _point(self):
+        if self.kind == "pressure" and self.point is None:
+            raise ValueError("a pressure probe needs a point")
+        return self
+
+
+class OutputCfg(Section):
+    probe_interval: Positive = 0.005  #: s
+    vtu_interval: Positive = 0.05  #: s
+    snapshot_interval: Positive = 0.25  #: s (PNG pictures)
+    vtu: bool = True
+    snapshots: bool = True
+
+
+class StabilityCfg(Section):
+    max_velocity: Positive | None = None  #: m/s, default 2 * sound speed
+    max_out_fraction: Annotated[float, Field(ge=0, le=1)] = 0.05
+
+
+class Case(Section):
+    case: CaseInfo = CaseInfo()
+    time: TimeCfg = TimeCfg()
+    fluid: FluidCfg = FluidCfg()
+    resolution: ResolutionCfg = ResolutionCfg()
+    kernel: KernelCfg = KernelCfg()
+    pressure: PressureCfg = PressureCfg()
+    gradient: GradientCfg = GradientCfg()
+    laplacian: LaplacianCfg = LaplacianCfg()
+    collision: CollisionCfg = CollisionCfg()
+    wall: WallCfg = WallCfg()
+    neighbours: NeighboursCfg = NeighboursCfg()
+    geometry: GeometryCfg
+    probes: list[Probe] = []
+    output: OutputCfg = OutputCfg()
+    stability: StabilityCfg = StabilityCfg()
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        d = self.case.dim
+        if len(self.fluid.gravity) != d:
+            raise _KeyError("fluid.gravity", f"needs {d} components for a {d}D case")
+        if len(self.geometry.tank) != d:
+            raise _KeyError("geometry.tank", f"needs {d} components for a {d}D case")
+        if not self.geometry.fluid:
+            raise _KeyError("geometry.fluid", "at least one fluid block is needed")
+        for b, blk in enumerate(self.geometry.fluid):
+            key = f"geometry.fluid.{b}"
+            if len(blk.min) != d or len(blk.max) != d:
+                raise _KeyError(key, f"min and max need {d} components")
+            if any(lo >= hi for lo, hi in zip(blk.min, blk.max)):
+                raise _KeyError(key, "min must be below max in every direction")
+            tol = 1e-9
+            if any(lo < -tol or hi > t + tol for lo, hi, t in zip(blk.min, blk.max, self.geometry.tank)):
+                raise _KeyError(key, f"fluid block {blk.min}..{blk.max} lies outside the tank {self.geometry.tank}")
+            if any(hi - lo < self.resolution.l0 * (1 - 1e-9) for lo, hi in zip(blk.min, blk.max)):
+                raise _KeyError(key, f"fluid block is thinner than one particle spacing l0 = {self.resolution.l0}")
+        if any(t < 2 * self.resolution.l0 for t in self.geometry.tank):
+            raise _KeyError("resolution.l0", "particle spacing is larger than half the tank")
+        names = set()
+        for k, pr in enumerate(self.probes):
+            if pr.name in names:
+                raise _KeyError(f"probes.{k}.name", f"duplicate probe name {pr.name!r}")
+            names.add(pr.name)
+            if pr.point is not None and len(pr.point) != d:
+                raise _KeyError(f"probes.{k}.point", f"needs {d} components")
+        return self
+
+
+class _KeyError(ValueError):
+    def __init__(self, key: str, msg: str):
+        super().__init__(msg)
+        self.key = key
+        self.msg = msg
+
+
+def _format_validation(err: ValidationError) -> str:
+    e = err.errors()[0]
+    ctx = e.get("ctx") or {}
+    exc = ctx.get("error")
+    if isinstance(exc, _KeyError):
+        return f"key '{exc.key}': {exc.msg}"
+    loc = ".".join(str(p) for p in e["loc"])
+    msg = e["msg"]
+    if e["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if e["type"] == "missing":
+        msg = "required key is missing"
+    return f"key '{loc}': {msg}" + (f" (got {e['input']!r})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(e.get("input"), dict | list) else "")
+
+
+def builtin_cases() -> dict[str, Path]:
+    root = resources.files("emps") / "cases"
+    return {p.name[:-5]: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+
+
+def read_case_dict(case: str | Path) -> tuple[dict, str]:
+    """Raw TOML dict of a built-in case name or a path, and the name it is known by."""
+    cases = builtin_cases()
+    if isinstance(case, str) and case in cases:
+        path = cases[case]
+    else:
+        path = Path(case)
+        if not path.exists():
+            raise CaseError(f"case '{case}': no such built-in case or file (built-in: {', '.join(sorted(cases))})")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise CaseError(f"case file '{path}': not valid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise CaseError(f"case file '{path}': cannot be read: {e}") from None
+    name = data.get("case", {}).get("name") if isinstance(data.get("case"), dict) else None
+    return data, name or path.stem
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: a TOML value, or a bare word read as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_override(data: dict, key: str, value: Any) -> None:
+    """Set ``data[a][b]... = value`` for the dotted ``key`` (integer parts index lists)."""
+    parts = key.split(".")
+    if not key or any(p == "" for p in parts):
+        raise CaseError(f"key '{key}': not a valid dotted key")
+    node: Any = data
+    for k, part in enumerate(parts[:-1]):
+        here = ".".join(parts[: k + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise CaseError(f"key '{here}': no such list entry")
+            node = node[int(part)]
+        else:
+            if part not in node:
+                node[part] = {}
+            elif not isinstance(node[part], dict | list):
+                raise CaseError(f"key '{here}': is a value, not a section")
+            node = node[part]
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise CaseError(f"key '{key}': no such list entry")
+        node[int(last)] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise CaseError(f"key '{key}': is a value, not a section")
+
+
+def load_case(case: str | Path | dict, overrides: dict[str, Any] | list[str] | None = None) -> Case:
+    """Load and validate a case: a built-in name, a path to a TOML file, or a dict.
+
+    ``overrides`` is a dict ``{"time.end": 0.5}`` or a list of ``"key=VALUE"`` strings."""
+    if isinstance(case, dict):
+        import copy
+
+        data, name = copy.deepcopy(case), case.get("case", {}).get("name", "case")
+    else:
+        data, name = read_case_dict(case)
+    items: list[tuple[str, Any]] = []
+    for o in overrides or []:
+        if isinstance(overrides, dict):
+            items.append((o, overrides[o]))
+        else:
+            if "=" not in o:
+                raise CaseError(f"--set '{o}': expected KEY=VALUE")
+            k, v = o.split("=", 1)
+            items.append((k.strip(), parse_value(v.strip())))
+    for k, v in items:
+        apply_override(data, k, v)
+    data.setdefault("case", {})
+    if isinstance(data["case"], dict):
+        data["case"].setdefault("name", name)
+    try:
+        return Case.model_validate(data)
+    except ValidationError as e:
+        raise CaseError(_format_validation(e)) from None
+
+
+def resolved(case: Case) -> dict:
+    """The fully resolved case as a plain dict (for summary.json)."""
+    return case.model_dump(mode="json")

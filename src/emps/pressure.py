@@ -1,0 +1,147 @@
+"""Pressure models: pressure (Pa) from the predicted number density n* (dimensionless).
+
+A model is a class with a ``name``, an integer ``code`` used by the compiled kernel, a numpy
+reference ``evaluate(n)`` and ``bulk_modulus`` (Pa), the largest slope ``dP / d(n/n0)``, from
+which the time step takes the model's sound speed ``sqrt(bulk_modulus / rho)``.
+Register a new model with ``@register``; the tests run over the registry.
+
+Every model sets P = 0 for free-surface particles, ``n* < beta n0`` (beta = ``surface_threshold``),
+and never returns a negative pressure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .particles import OUT
+
+PRESSURE_MODELS: dict[str, type["PressureModel"]] = {}
+
+LINEAR, HYPERBOLIC = 0, 1
+
+
+def register(cls):
+    PRESSURE_MODELS[cls.name] = cls
+    return cls
+
+
+class PressureModel:
+    name = ""
+    code = -1
+
+    def __init__(self, cfg, n0: float, rho: float, c: float):
+        self.n0 = n0
+        self.rho = rho
+        self.c = c
+        self.beta = cfg.surface_threshold
+
+    def kernel_params(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def bulk_modulus(self) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def evaluate(self, n: np.ndarray) -> np.ndarray:
+        """Reference implementation (numpy), same formula as the compiled kernel."""
+        n = np.asarray(n, dtype=np.float64)
+        out = np.zeros_like(n)
+        pressure_kernel(n, np.zeros(n.shape, np.int8), out, n.size, self.code, self.kernel_params())
+        return out
+
+    def describe(self) -> dict:
+        return {"model": self.name, "bulk_modulus_Pa": self.bulk_modulus}
+
+
+@register
+class LinearPressure(PressureModel):
+    """Linear equation of state (eq 12): ``P = rho c^2 (n*/n0 - 1)``, clipped at 0.
+
+    ``rho`` (kg/m^3) is the fluid density and ``c`` (m/s) the numerical sound speed."""
+
+    name = "linear"
+    code = LINEAR
+
+    def kernel_params(self):
+        return np.array([self.rho * self.c**2, self.n0, self.beta * self.n0, 0.0, 0.0])
+
+    @property
+    def bulk_modulus(self):
+        return self.rho * self.c**2
+
+
+@register
+class HyperbolicPressure(PressureModel):
+    """The report's pressure function (eq 18) with ``n_inf = n0 (1 + Delta)``:
+
+    - ``n < n0``:  ``P = A ((n_inf - n_fs) / (n_inf - n) - 1)`` (a hyperbola, zero at ``n_fs``),
+    - ``n >= n0``: ``P = A n0 (n_inf - n_fs) / (n_inf - n0)^2 (n/n0 - 1) + P0`` (a line),
+
+    with ``A = P0 / ((1 - n_fs/n_inf)(1 + Delta)/Delta - 1)``; both branches equal P0 at n0 and have
+    the same slope there (C1). Below ``n_fs`` the hyperbola is negative and is clipped to 0.
+
+    Parameters (case keys under ``[pressure]``): ``delta`` (Delta), ``reference_pressure`` (P0, Pa),
+    ``zero_pressure_ratio`` (n_fs / n0). The report gives no values for P0 and n_fs; emps's defaults
+    and their reasons are in ``docs/method.md`` (section "Pressure").
+    """
+
+    name = "hyperbolic"
+    code = HYPERBOLIC
+
+    def __init__(self, cfg, n0, rho, c):
+        super().__init__(cfg, n0, rho, c)
+        self.delta = cfg.delta
+        f = cfg.zero_pressure_ratio if cfg.zero_pressure_ratio is not None else self.beta
+        self.n_fs = f * n0
+        self.n_inf = n0 * (1.0 + self.delta)
+        if cfg.reference_pressure is not None:
+            self.p0 = cfg.reference_pressure
+        else:
+            # slope at n0 equal to rho c^2: P0 = rho c^2 (1 - f) Delta / (1 + Delta - f)
+            self.p0 = rho * c**2 * (1.0 - f) * self.delta / (1.0 + self.delta - f)
+        self.a = self.p0 / ((1.0 - self.n_fs / self.n_inf) * (1.0 + self.delta) / self.delta - 1.0)
+
+    def kernel_params(self):
+        return np.array([self.a, self.n0, self.beta * self.n0, self.n_fs, self.n_inf])
+
+    @property
+    def slope_at_n0(self):
+        """dP/dn at n0 (Pa per unit of n)."""
+        return self.a * (self.n_inf - self.n_fs) / (self.n_inf - self.n0) ** 2
+
+    @property
+    def bulk_modulus(self):
+        return self.slope_at_n0 * self.n0
+
+    def describe(self):
+        return {**super().describe(), "delta": self.delta, "reference_pressure_Pa": self.p0,
+                "zero_pressure_ratio": self.n_fs / self.n0}
+
+
+@njit(inline="always", cache=True)
+def pressure_of(n, code, prm):
+    """Pressure (Pa) of one particle of number density n; ``prm`` from ``kernel_params``."""
+    if n < prm[2]:  # free surface: n* < beta n0
+        return 0.0
+    n0 = prm[1]
+    if code == LINEAR:
+        p = prm[0] * (n / n0 - 1.0)
+    else:
+        a, n_fs, n_inf = prm[0], prm[3], prm[4]
+        if n < n0:
+            p = a * ((n_inf - n_fs) / (n_inf - n) - 1.0)
+        else:
+            p = a * n0 * (n_inf - n_fs) / ((n_inf - n0) * (n_inf - n0)) * (n / n0 - 1.0) + a * ((n_inf - n_fs) / (n_inf - n0) - 1.0)
+    return p if p > 0.0 else 0.0
+
+
+@njit(parallel=True, cache=True)
+def pressure_kernel(n, kind, out, n_count, code, prm):
+    """``out[i] = P(n[i])`` for ``i < n_count`` (0 for particles that are OUT)."""
+    for i in prange(n_count):
+        out[i] = 0.0 if kind[i] == OUT else pressure_of(n[i], code, prm)
+
+
+def make_pressure_model(cfg, n0: float, rho: float, c: float) -> PressureModel:
+    return PRESSURE_MODELS[cfg.model](cfg, n0, rho, c)

@@ -1,0 +1,90 @@
+"""Probes: quantities sampled as the run goes, written to ``probes.csv``.
+
+Pressure probe at a point X (Pa): a kernel-weighted average over the pressure-carrying particles
+(fluid and wall) within ``re_grad`` of X, each pressure carried to X by the hydrostatic correction,
+
+    p(X) = sum_j w_j (P_j - rho g . (x_j - X)) / sum_j w_j,   w_j = w(max(|x_j - X|, l0/2)),
+
+where w is the E-MPS weight (eq 4) with radius ``re_grad``, its distance floored at l0/2 (the
+collision distance's default) so that a particle sitting on the probe does not get an infinite
+weight. The result is floored at 0 (a probe in air reads 0). The same formula serves a point
+inside the fluid, on a wall line, or behind it (wall particles carry pressure in every wall model).
+
+Front probe (m): the position of the surge front, measured from the inner face of the left wall
+(x = 0): the rightmost fluid particle of the largest cluster of fluid particles, two particles
+being linked when closer than 1.5 l0. Lone splash particles or detached drops do not count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .particles import FLUID, WALL
+
+
+class PressureProbe:
+    def __init__(self, name, point, radius, l0, rho, g):
+        self.name = name
+        self.point = np.asarray(point, dtype=np.float64)
+        self.radius = radius
+        self.floor = 0.5 * l0
+        self.rho = rho
+        self.g = np.asarray(g, dtype=np.float64)
+
+    def sample(self, particles, tree=None, carriers=None) -> float:
+        x = particles.x
+        idx = carriers[tree.query_ball_point(self.point, self.radius)] if tree is not None else None
+        if idx is None:
+            m = (particles.kind == FLUID) | (particles.kind == WALL)
+            idx = np.nonzero(m)[0]
+        if len(idx) == 0:
+            return 0.0
+        dx = x[idx] - self.point
+        r = np.sqrt((dx**2).sum(axis=1))
+        keep = r < self.radius
+        if not keep.any():
+            return 0.0
+        idx, dx, r = idx[keep], dx[keep], np.maximum(r[keep], self.floor)
+        w = self.radius / r - 1.0
+        p = particles.pressure[idx] - self.rho * (dx @ self.g)
+        return max(0.0, float((w * p).sum() / w.sum()))
+
+
+class FrontProbe:
+    def __init__(self, name, l0, axis=0):
+        self.name = name
+        self.link = 1.5 * l0
+        self.axis = axis
+
+    def sample(self, particles, tree=None, carriers=None) -> float:
+        xf = particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
+        if len(xf) == 0:
+            return float("nan")
+        pairs = cKDTree(xf).query_pairs(self.link, output_type="ndarray")
+        n = len(xf)
+        g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        _, labels = connected_components(g, directed=False)
+        biggest = np.bincount(labels).argmax()
+        return float(xf[labels == biggest, self.axis].max())
+
+
+class ProbeSet:
+    """All probes of a case; ``sample`` returns one row of values in probe order."""
+
+    def __init__(self, case, re_grad_m):
+        l0 = case.resolution.l0
+        self.probes = []
+        for p in case.probes:
+            if p.kind == "pressure":
+                self.probes.append(PressureProbe(p.name, p.point, re_grad_m, l0, case.fluid.density, case.fluid.gravity))
+            else:
+                self.probes.append(FrontProbe(p.name, l0))
+        self.names = [p.name for p in self.probes]
+
+    def sample(self, particles) -> list[float]:
+        carriers = np.nonzero((particles.kind == FLUID) | (particles.kind == WALL))[0]
+        tree = cKDTree(particles.x[carriers]) if any(isinstance(p, PressureProbe) for p in self.probes) else None
+        return [p.sample(particles, tree, carriers) for p in self.probes]
