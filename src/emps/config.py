@@ -67,7 +67,7 @@ class PressureCfg(Section):
     surface_threshold: Annotated[float, Field(gt=0, lt=1)] = 0.97  #: beta
     delta: Annotated[float, Field(gt=0, le=5)] = 0.25  #: Delta of eq 18
     reference_pressure: NonNeg | None = None  #: P0 of eq 18, Pa (default: see docs)
-    zero_pressure_ratio: Annotated[float, Field(gt=0, lt=1)] | None = None  #: n_fs / n0
+    zero_pressure_ratio: Annotated[float, Field(gt=0, lt=1)] = 0.99  #: n_fs / n0 (docs/method.md)
 
     @field_validator("model")
     @classmethod

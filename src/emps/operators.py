@@ -57,10 +57,10 @@ def laplacian_pair(model, r, re):
 
 
 @njit(parallel=True, cache=True)
-def number_density(x, kind, nbr_off, nbr, re, out):
+def number_density(x, kind, nbr_off, nbr, re, n_rows, out):
     """Particle number density (eq 5), ``n_i = sum_j w(r_ij)`` over all non-OUT neighbours."""
     re2 = re * re
-    for i in prange(nbr_off.shape[0] - 1):
+    for i in prange(n_rows):
         s = 0.0
         if kind[i] != OUT:
             for q in range(nbr_off[i], nbr_off[i + 1]):
@@ -166,3 +166,32 @@ def collision(x, u, kind, nbr_off, nbr, dist, restitution, n_rows, u_out):
                 share = 0.5 if kind[j] == FLUID else 1.0
                 for k in range(d):
                     u_out[i, k] -= (1.0 + restitution) * share * vn * (x[j, k] - x[i, k]) / r
+
+
+@njit(parallel=True, cache=True)
+def wall_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, first, last):
+    """Pressure (Pa) of wall particles ``first <= i < last`` from the fluid around them: the
+    kernel average ``sum_j w_ij (P_j - rho g . (x_j - x_i)) / sum_j w_ij`` over fluid ``j`` within
+    ``re`` (the report: wall pressures "calculated by summation of fluid particles in their
+    neighbourhoods"), with the hydrostatic correction; distances floored at ``floor`` (m);
+    0 when no fluid is near, and never negative."""
+    d = x.shape[1]
+    re2 = re * re
+    for i in prange(first, last):
+        sw = 0.0
+        sp = 0.0
+        for q in range(nbr_off[i], nbr_off[i + 1]):
+            j = nbr[q]
+            if kind[j] != FLUID:
+                continue
+            r2 = dist2(x, i, j)
+            if r2 >= re2:
+                continue
+            w = weight(max(math.sqrt(r2), floor), re)
+            h = 0.0
+            for k in range(d):
+                h += g[k] * (x[j, k] - x[i, k])
+            sw += w
+            sp += w * (p[j] - rho * h)
+        v = sp / sw if sw > 0.0 else 0.0
+        p[i] = v if v > 0.0 else 0.0

@@ -92,7 +92,7 @@ class HyperbolicPressure(PressureModel):
     def __init__(self, cfg, n0, rho, c):
         super().__init__(cfg, n0, rho, c)
         self.delta = cfg.delta
-        f = cfg.zero_pressure_ratio if cfg.zero_pressure_ratio is not None else self.beta
+        f = cfg.zero_pressure_ratio
         self.n_fs = f * n0
         self.n_inf = n0 * (1.0 + self.delta)
         if cfg.reference_pressure is not None:

@@ -88,7 +88,8 @@ class Simulation:
         self._ubuf = np.zeros((p.n_fluid, d))
         self._speed = np.zeros(p.n_fluid)
         self._pmin = np.zeros(n)
-        self._nstar = np.zeros(p.n_list)
+        self._nstar = np.zeros(p.n_fluid)
+        self._p_prm = self.pressure_model.kernel_params()
         self.t = 0.0
         self.steps = 0
         self.umax = 0.0
@@ -104,9 +105,9 @@ class Simulation:
         nl.ensure(p.x, p.kind, new_step=False)
         umax = correct(p.x, p.u, p.kind, nl.nbr_off, nl.nbr, dt, p.n_fluid, p.n_list, case.fluid.density,
                        case.collision.distance * self.l0, case.collision.restitution, self.re_n, self.re_g,
-                       self.grad_coef, self.grad_model, self.pressure_model.code, self.pressure_model.kernel_params(),
+                       self.grad_coef, self.grad_model, self.pressure_model.code, self._p_prm, self.g, 0.5 * self.l0,
                        self._nstar, p.pressure, self._pmin, self._grad, self._ubuf, self._speed)
-        p.number_density[: p.n_list] = self._nstar
+        p.number_density[: p.n_fluid] = self._nstar
         self.t += dt
         self.steps += 1
         self.umax = umax
@@ -193,7 +194,7 @@ class Simulation:
             output_s += time.perf_counter() - t0
 
         self.neighbours.build(p.x, p.kind)
-        p.number_density[: p.n_list] = self._initial_density()
+        p.number_density[: p.n_fluid] = self._initial_density()
         emit(list(events))
         for k in events:
             count[k] = 1
@@ -270,8 +271,9 @@ class Simulation:
     def _initial_density(self) -> np.ndarray:
         from .operators import number_density
 
-        out = np.zeros(self.particles.n_list)
-        number_density(self.particles.x, self.particles.kind, self.neighbours.nbr_off, self.neighbours.nbr, self.re_n, out)
+        out = np.zeros(self.particles.n_fluid)
+        number_density(self.particles.x, self.particles.kind, self.neighbours.nbr_off, self.neighbours.nbr, self.re_n,
+                       self.particles.n_fluid, out)
         return out
 
 

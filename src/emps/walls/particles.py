@@ -1,14 +1,19 @@
 """The multi-layer wall ("particles" model, the report's previous model).
 
-Wall particles do not move, have zero velocity, compute their number density and pressure from
-the same equation of state as the fluid, and take part in the pressure gradient and the viscous
-term. Dummy particles behind them only count in the number density.
+Wall particles do not move and have zero velocity; they take part in the pressure gradient and
+the viscous term. Their pressure is not computed from their own number density (they are fixed,
+so they cannot compress like the fluid next to them) but, as in the report, "by summation of fluid
+particles in their neighbourhoods": the kernel average of the surrounding fluid pressures with the
+hydrostatic correction (``operators.wall_pressure``). Dummy particles behind them only count in
+the fluid's number density.
 
 Layer counts are derived from the radii, never fixed: a fluid particle next to the wall (at l0/2
-from the wall line) sees wall layers up to a distance just below ``re`` of the gradient and
-Laplacian, so ``K_p = ceil(re_p / l0) - 1`` pressure-carrying layers are needed; the deepest of
-them needs a full number-density neighbourhood behind it, which takes ``K_n = ceil(re_n / l0) - 1``
-more (dummy) layers. With ``re = 3.5 l0`` for all three: 3 wall + 3 dummy layers.
+from the wall line) sees wall layers up to a distance just below ``re``, so the gradient and the
+Laplacian need ``K_p = ceil(re_p / l0) - 1`` pressure-carrying layers and the number density
+``K_n = ceil(re_n / l0) - 1`` layers in all. The first ``K_p`` layers are wall particles, the
+rest (if ``K_n > K_p``) dummies. With ``re = 3.5 l0`` for all three: 3 wall layers, no dummies;
+with the classic ``re_n = re_grad = 2.1 l0``, ``re_lap = 4 l0``: 3 wall layers; with
+``re_n = 3.5 l0``, ``re_grad = re_lap = 2.1 l0``: 1 wall + 2 dummy layers.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ class ParticleWall:
     def __init__(self, case):
         k = case.kernel
         self.wall_layers = layers_needed(max(k.radius_gradient, k.radius_laplacian))
-        self.total_layers = self.wall_layers + layers_needed(k.radius_density)
+        self.total_layers = max(self.wall_layers, layers_needed(k.radius_density))
         if case.wall.layers is not None:
             self.total_layers = case.wall.layers
             self.wall_layers = min(self.wall_layers, self.total_layers)

@@ -1,0 +1,105 @@
+"""The command line: a short dam break end to end, and every bad input exits 2 with one line."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from emps.cli import main
+from emps.io.vtu import read_vtu_points
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "emps", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_short_dam_break_end_to_end(tmp_path):
+    out = tmp_path / "db"
+    r = run_cli("run", "dambreak", "--out", str(out), "--set", "time.end=0.06", "--set", "output.vtu_interval=0.03",
+                "--set", "output.snapshot_interval=0.03")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("case", "dim", "n_fluid", "n_wall", "n_dummy", "n_out", "steps", "t_end", "wall_time_s",
+                "compile_time_s", "particle_steps_per_s", "status", "parameters"):
+        assert key in s
+    assert s["status"] == "completed" and s["n_fluid"] == 648 and s["dim"] == 2
+    assert s["t_end"] == pytest.approx(0.06)
+    assert s["parameters"]["time"]["end"] == 0.06
+    head = (out / "probes.csv").read_text().splitlines()
+    assert head[0] == "t,front,p_B,p_C"
+    data = np.loadtxt(out / "probes.csv", delimiter=",", skiprows=1)
+    assert data[0, 0] == 0.0 and data[-1, 0] == pytest.approx(0.06)
+    assert data[0, 1] == pytest.approx(0.216 - 0.006)  # rightmost particle centre at t = 0
+    assert (out / "particles.pvd").exists()
+    vtus = sorted((out / "vtu").glob("*.vtu"))
+    assert len(vtus) == 3
+    pts, fields = read_vtu_points(vtus[-1])
+    assert pts.shape[1] == 3 and set(fields) >= {"velocity", "pressure", "number_density", "kind"}
+    assert len(list((out / "snapshots").glob("*.png"))) == 3
+
+
+def test_cases_lists_builtins(capsys):
+    assert main(["cases"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert any(l.startswith("dambreak ") for l in out) and any(l.startswith("hydrostatic ") for l in out)
+
+
+BAD = [
+    (["--set", "time.ends=1"], "time.ends"),
+    (["--set", "time.end=abc"], "time.end"),
+    (["--set", "resolution.l0=-0.01"], "resolution.l0"),
+    (["--set", "resolution.l0=0"], "resolution.l0"),
+    (["--set", "pressure.model=cubic"], "pressure.model"),
+    (["--set", "gradient.model=foo"], "gradient.model"),
+    (["--set", "laplacian.model=foo"], "laplacian.model"),
+    (["--set", "wall.model=mirror"], "wall.model"),
+    (["--set", "neighbours.interval=0"], "neighbours.interval"),
+    (["--set", "geometry.fluid.0.max=[2.0, 0.432]"], "geometry.fluid.0"),
+    (["--set", "pressure.delta=[1,2]"], "pressure.delta"),
+    (["--set", "nothing"], "nothing"),
+    (["--set", "bogus.key=1"], "bogus"),
+]
+
+
+@pytest.mark.parametrize("args,key", BAD)
+def test_bad_input_exits_2_with_one_line(args, key, capsys, tmp_path):
+    code = main(["run", "dambreak", "--quiet", "--out", str(tmp_path), *args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and key in err, err
+
+
+def test_bad_case_files(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[time\nend = 1")
+    assert main(["run", str(bad)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert "no such built-in case or file" in capsys.readouterr().err
+    nogeo = tmp_path / "nogeo.toml"
+    nogeo.write_text("[time]\nend = 1.0\n")
+    assert main(["run", str(nogeo)]) == 2
+    assert "geometry" in capsys.readouterr().err
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    assert main(["run", str(binary)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_unknown_option_exits_2():
+    r = run_cli("run", "dambreak", "--bogus")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_unstable_run_exits_1_and_keeps_outputs(tmp_path):
+    # a sound speed far too low for the flow: particles are squeezed together and blow up
+    out = tmp_path / "u"
+    r = run_cli("run", "dambreak", "--quiet", "--out", str(out), "--set", "time.end=0.5",
+                "--set", "stability.max_velocity=1.0", "--set", "output.vtu=false", "--set", "output.snapshots=false")
+    assert r.returncode == 1
+    assert "unstable" in r.stderr and "particle" in r.stderr and "Traceback" not in r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "unstable" and "speed" in s["message"]
+    assert len((out / "probes.csv").read_text().splitlines()) > 2
