@@ -24,13 +24,15 @@ from .io.files import CsvWriter, write_json
 from .io.snapshots import write_snapshot
 from .io.vtu import PvdWriter
 from .kernel import LatticeConstants
-from .neighbours import NeighbourList, build_verlet, max_displacement
+from .engine import LEFT_DOMAIN, STOP, UNSTABLE, Engine
+from .neighbours import NeighbourList, max_displacement
 from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS, LAP_STANDARD
 from .particles import FLUID, OUT, Particles
 from .pressure import make_pressure_model
 from .probes import ProbeSet
 from .stepper import TimeStep, correct, mark_out, predict
 from .walls import WALL_MODELS
+from .walls.terms import WALL_TERMS
 
 
 class RunUnstable(RuntimeError):
@@ -49,9 +51,13 @@ class RunResult:
 
 
 class Simulation:
-    """Particles, operators and models of one case, ready to run."""
+    """Particles, operators and models of one case, ready to run.
 
-    def __init__(self, case: Case):
+    The time loop runs in the fast engine (``emps.engine``: fused passes, many steps per compiled
+    call, fluid re-sorted by cell) when the wall model has engine terms (``walls.terms``), else,
+    or with ``engine=False``, in the reference two-stage step of ``stepper`` (one step per call)."""
+
+    def __init__(self, case: Case, engine: bool = True):
         self.case = case
         d = case.case.dim
         l0 = case.resolution.l0
@@ -90,14 +96,49 @@ class Simulation:
         self._pmin = np.zeros(n)
         self._nstar = np.zeros(p.n_fluid)
         self._p_prm = self.pressure_model.kernel_params()
-        self.t = 0.0
-        self.steps = 0
-        self.umax = 0.0
+        self._t, self._steps, self._umax = 0.0, 0, 0.0
         self.out_log: list[dict] = []
+        use = engine and (getattr(self.wall, "engine_code", None) is not None or case.wall.model in WALL_TERMS)
+        self.engine = Engine(self) if use else None
+
+    # time, step count and largest speed live in the engine's state when there is one
+    @property
+    def t(self) -> float:
+        return self.engine.t if self.engine is not None else self._t
+
+    @t.setter
+    def t(self, v: float) -> None:
+        if self.engine is not None:
+            self.engine.st[0] = v
+        self._t = v
+
+    @property
+    def steps(self) -> int:
+        return self.engine.steps if self.engine is not None else self._steps
+
+    @steps.setter
+    def steps(self, v: int) -> None:
+        if self.engine is not None:
+            self.engine.si[0] = v
+        self._steps = v
+
+    @property
+    def umax(self) -> float:
+        return self.engine.umax if self.engine is not None else self._umax
+
+    @umax.setter
+    def umax(self, v: float) -> None:
+        if self.engine is not None:
+            self.engine.st[2] = v
+        self._umax = v
 
     # -- one step ---------------------------------------------------------------------------
     def step(self, dt: float) -> float:
-        """Advance by dt (s); returns the largest fluid speed (m/s)."""
+        """Advance by dt (s); returns the largest fluid speed (m/s). With the engine, fluid
+        particles that leave the domain are taken out (and logged) at once."""
+        if self.engine is not None:
+            self._advance_engine(math.inf, max_steps=1, dt=dt, raise_unstable=False)
+            return self.umax
         p, nl, case = self.particles, self.neighbours, self.case
         nl.ensure(p.x, p.kind, new_step=True)
         predict(p.x, p.u, p.kind, nl.nbr_off, nl.nbr, self.re_l, self.lap_coef, self.lap_model,
@@ -113,9 +154,44 @@ class Simulation:
         self.umax = umax
         return umax
 
+    def _advance_engine(self, t_stop: float, max_steps: int = 2**62, dt: float = 0.0, raise_unstable: bool = True) -> None:
+        """Run the engine to ``t_stop`` (or ``max_steps`` steps): particles that leave the domain
+        are logged and the lists rebuilt; an unstable run raises ``RunUnstable``."""
+        eng = self.engine
+        s0 = self.steps
+        while True:
+            left = max_steps - (self.steps - s0)
+            if left <= 0:
+                return
+            reason = eng.advance(t_stop, max_steps=left, dt=dt)
+            if reason == UNSTABLE:
+                if raise_unstable:
+                    self.check()
+                return
+            if reason == LEFT_DOMAIN:
+                self._log_out(np.nonzero(eng.outflag[: eng.si[3]])[0])
+                eng.rebuild(early=True)
+                continue
+            if reason == STOP:
+                return
+
+    def _log_out(self, gone) -> None:
+        p = self.particles
+        for i in gone:
+            self.out_log.append({"particle": int(p.ids[i]), "t": self.t, "step": self.steps,
+                                 "position": [float(v) for v in p.x[i]]})
+        if len(gone) and p.n_out > self.case.stability.max_out_fraction * p.n_fluid:
+            raise RunUnstable(f"{p.n_out} of {p.n_fluid} fluid particles left the domain (limit "
+                              f"{self.case.stability.max_out_fraction:.0%}); last: {self._describe_particle(int(gone[-1]), 'left the domain')}")
+
     def compile(self) -> float:
         """Compile (or load from cache) every kernel on a throw-away copy; returns seconds."""
         t0 = time.perf_counter()
+        if self.engine is not None:
+            scratch = Simulation(self.case)
+            scratch._advance_engine(math.inf, max_steps=2, dt=1e-9, raise_unstable=False)
+            scratch._initial_density()
+            return time.perf_counter() - t0
         saved = (self.particles.x.copy(), self.particles.u.copy(), self.particles.kind.copy(),
                  self.particles.pressure.copy(), self.particles.number_density.copy(), self.t, self.steps)
         nl = self.neighbours
@@ -138,13 +214,9 @@ class Simulation:
             i = int(bad[0]) if len(bad) else int(np.nanargmax(speed))
             raise RunUnstable(self._describe_particle(i, "NaN velocity" if not math.isfinite(speed[i]) else
                                                       f"speed {speed[i]:.3g} m/s above the bound {self.max_velocity:.3g} m/s"))
-        gone = mark_out(p.x, p.kind, self.lo, self.hi, p.n_fluid)
-        for i in gone:
-            self.out_log.append({"particle": int(i), "t": self.t, "step": self.steps,
-                                 "position": [float(v) for v in p.x[i]]})
-        if len(gone) and p.n_out > self.case.stability.max_out_fraction * p.n_fluid:
-            raise RunUnstable(f"{p.n_out} of {p.n_fluid} fluid particles left the domain (limit "
-                              f"{self.case.stability.max_out_fraction:.0%}); last: {self._describe_particle(int(gone[-1]), 'left the domain')}")
+        if self.engine is not None:  # the engine takes particles out itself
+            return
+        self._log_out(mark_out(p.x, p.kind, self.lo, self.hi, p.n_fluid))
 
     def _describe_particle(self, i: int, what: str) -> str:
         p = self.particles
@@ -153,7 +225,7 @@ class Simulation:
         near = np.count_nonzero(r < self.re_n) - 1
         nearest = np.nanmin(np.where(np.arange(p.n_total) == i, np.inf, r)) if near >= 0 else float("nan")
         pos = ", ".join(f"{v:.4g}" for v in x)
-        return (f"step {self.steps} (t = {self.t:.5g} s): fluid particle {i} at ({pos}) m: {what}; "
+        return (f"step {self.steps} (t = {self.t:.5g} s): fluid particle {p.ids[i]} at ({pos}) m: {what}; "
                 f"{near} particles within re, nearest at {nearest:.3g} m, pressure {p.pressure[i]:.4g} Pa, "
                 f"number density {p.number_density[i]:.4g} (n0 = {self.c_n.n0:.4g})")
 
@@ -185,15 +257,17 @@ class Simulation:
                 rows.append(row)
                 probe_csv.row(row)
             if "vtu" in kinds and pvd is not None:
-                act = p.kind != OUT
-                pvd.write(self.t, p.x[act], {"velocity": p.u[act], "pressure": p.pressure[act],
-                                             "number_density": p.number_density[act], "kind": p.kind[act]})
+                o = p.slots_in_input_order()  # files list particles in their original order
+                o = o[p.kind[o] != OUT]
+                pvd.write(self.t, p.x[o], {"velocity": p.u[o], "pressure": p.pressure[o],
+                                           "number_density": p.number_density[o], "kind": p.kind[o]})
             if "snapshot" in kinds:
-                write_snapshot(out / "snapshots" / f"snapshot_{count['snapshot']:04d}.png", p, self.t, self.l0, pmax,
-                               case.case.name)
+                write_snapshot(out / "snapshots" / f"snapshot_{count['snapshot']:04d}.png", p.in_input_order(), self.t,
+                               self.l0, pmax, case.case.name)
             output_s += time.perf_counter() - t0
 
-        self.neighbours.build(p.x, p.kind)
+        if self.engine is None:
+            self.neighbours.build(p.x, p.kind)
         p.number_density[: p.n_fluid] = self._initial_density()
         emit(list(events))
         for k in events:
@@ -207,11 +281,25 @@ class Simulation:
         status, message = "completed", ""
         dt_min, dt_max = math.inf, 0.0
         t_loop0 = time.perf_counter()
+        output_before_loop = output_s
         last_bar = self.t
         try:
             while self.t < t_end * (1 - 1e-12):
-                dt = self.timestep(self.umax)
                 nxt = min([count[k] * events[k] for k in events] + [t_end])
+                if self.engine is not None:  # many steps per call, up to the next output time
+                    self._advance_engine(nxt)
+                    due = [k for k in events if self.t >= count[k] * events[k] * (1 - 1e-12)]
+                    if due:
+                        emit(due)
+                        for k in due:
+                            count[k] = int(math.floor(self.t / events[k] * (1 + 1e-12))) + 1
+                        if bar is not None:
+                            bar.update(self.t - last_bar)
+                            last_bar = self.t
+                            el = time.perf_counter() - t_loop0
+                            bar.set_postfix_str(f"{self.steps / max(el, 1e-9):.0f} steps/s")
+                    continue
+                dt = self.timestep(self.umax)
                 clamped = self.t + dt >= nxt * (1 - 1e-12)
                 if clamped:
                     dt = nxt - self.t
@@ -236,13 +324,16 @@ class Simulation:
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted at step {self.steps} (t = {self.t:.5g} s)"
         finally:
-            loop_s = time.perf_counter() - t_loop0 - output_s
+            loop_s = time.perf_counter() - t_loop0 - (output_s - output_before_loop)
             probe_csv.close()
             if bar is not None:
                 bar.close()
         if status == "completed" and oc.vtu and count["vtu"] * events["vtu"] > t_end + 1e-9 and pvd.entries[-1][0] < self.t - 1e-12:
             emit(["vtu"])
         n_part = p.n_total - p.n_out
+        nl = self.engine if self.engine is not None else self.neighbours
+        if self.engine is not None and self.steps:
+            dt_min, dt_max = float(self.engine.st[3]), float(self.engine.st[4])
         summary = {
             "case": case.case.name, "dim": case.case.dim, "status": status, "message": message,
             "n_fluid": p.n_fluid, "n_wall": p.n_wall, "n_dummy": p.n_dummy, "n_out": p.n_out,
@@ -256,7 +347,7 @@ class Simulation:
                 "n0_density": self.c_n.n0, "n0_gradient": self.c_g.n0, "n0_laplacian": self.c_l.n0,
                 "lambda0_m2": self.c_l.lambda0 * self.l0**2,
                 "pressure": self.pressure_model.describe(), "wall": self.wall.describe(),
-                "neighbour_builds": self.neighbours.builds, "neighbour_early_builds": self.neighbours.early_builds,
+                "neighbour_builds": nl.builds, "neighbour_early_builds": nl.early_builds,
                 "max_velocity_bound_m_s": self.max_velocity,
             },
             "particles_out": self.out_log,
@@ -271,6 +362,8 @@ class Simulation:
     def _initial_density(self) -> np.ndarray:
         from .operators import number_density
 
+        if self.engine is not None:
+            return self.engine.number_density()
         out = np.zeros(self.particles.n_fluid)
         number_density(self.particles.x, self.particles.kind, self.neighbours.nbr_off, self.neighbours.nbr, self.re_n,
                        self.particles.n_fluid, out)
