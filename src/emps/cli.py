@@ -1,4 +1,4 @@
-"""Command line: ``emps run``, ``emps cases``.
+"""Command line: ``emps run``, ``emps cases``, ``emps bench``.
 
 Exit codes: 0 success, 1 the run went unstable or failed, 2 bad input (one line on stderr naming
 the key and what is wrong), 130 interrupted.
@@ -28,6 +28,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case key by its dotted name, e.g. --set time.end=0.5")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     sub.add_parser("cases", help="list the built-in cases")
+    from .bench import add_arguments
+
+    add_arguments(sub.add_parser("bench", help="time the dam break at several sizes, radii and thread counts"))
     return p
 
 
@@ -70,13 +73,19 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .bench import main_bench
+
+    return main_bench(args)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()
         return 2
     try:
-        return {"run": cmd_run, "cases": cmd_cases}[args.command](args)
+        return {"run": cmd_run, "cases": cmd_cases, "bench": cmd_bench}[args.command](args)
     except CaseError as e:
         sys.stderr.write(f"emps: error: {e}\n")
         return 2

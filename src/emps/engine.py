@@ -67,6 +67,7 @@ J_STEPS, J_SINCE, J_PHASE, J_NACT, J_FULL, J_CLAMPED, J_NOUT, J_NMOVED = range(8
 N_SI = 8
 # reasons advance() returns
 STOP, REBUILD, LEFT_DOMAIN, UNSTABLE, PAUSE = 0, 1, 2, 3, 4
+SERIAL_ROWS = 256  # recompute fewer affected rows than this without a parallel region
 REASONS = {STOP: "stop", REBUILD: "rebuild", LEFT_DOMAIN: "left-domain", UNSTABLE: "unstable", PAUSE: "pause"}
 
 
@@ -74,14 +75,14 @@ REASONS = {STOP: "stop", REBUILD: "rebuild", LEFT_DOMAIN: "left-domain", UNSTABL
 # row functions (inlined; D is a compile-time constant where they are called)
 
 @njit(inline="always", **KW)
-def _lap_row(D, model, i, X, U, nbr, a, b, re, re2):
+def _lap_row(D, model, i, X, U, nbr, a, b_fluid, b, re, re2):
     x0, x1 = X[0, i], X[1, i]
     x2 = X[2, i] if D > 2 else 0.0
     u0, u1 = U[0, i], U[1, i]
     u2 = U[2, i] if D > 2 else 0.0
     s0 = s1 = s2 = 0.0
     if model == LAP_STANDARD:
-        for q in range(a, b):
+        for q in range(a, b_fluid):
             j = nbr[q]
             d0 = X[0, j] - x0
             d1 = X[1, j] - x1
@@ -95,6 +96,21 @@ def _lap_row(D, model, i, X, U, nbr, a, b, re, re2):
             s1 += g * (U[1, j] - u1)
             if D > 2:
                 s2 += g * (U[2, j] - u2)
+        # wall particles: zero velocity, so (u_j - u_i) g = -u_i g (no velocity loads)
+        sg = 0.0
+        for q in range(b_fluid, b):
+            j = nbr[q]
+            d0 = X[0, j] - x0
+            d1 = X[1, j] - x1
+            r2 = d0 * d0 + d1 * d1
+            if D > 2:
+                d2 = X[2, j] - x2
+                r2 += d2 * d2
+            g = re / math.sqrt(r2) - 1.0
+            sg += g if (r2 < re2) & (r2 > 0.0) else 0.0
+        s0 -= sg * u0
+        s1 -= sg * u1
+        s2 -= sg * u2
     else:
         for q in range(a, b):
             j = nbr[q]
@@ -184,7 +200,8 @@ def _grad_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
             if D > 2:
                 d2 = X[2, j] - x2
                 r2 += d2 * d2
-            f = (pi + P[j]) * (re / math.sqrt(r2) - 1.0) / r2
+            ir2 = 1.0 / r2
+            f = (pi + P[j]) * (re * math.sqrt(ir2) - 1.0) * ir2  # (P_i + P_j) w(r) / r^2
             f = f if (r2 < re2) & (r2 > 0.0) else 0.0
             s0 += f * d0
             s1 += f * d1
@@ -204,7 +221,8 @@ def _grad_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
                 pair = P[j] - pmi
             else:  # cmps, eq 13
                 pair = (pi + P[j]) - (pmi + pmin[j])
-            f = pair * (re / math.sqrt(r2) - 1.0) / r2
+            ir2 = 1.0 / r2
+            f = pair * (re * math.sqrt(ir2) - 1.0) * ir2
             f = f if (r2 < re2) & (r2 > 0.0) else 0.0
             s0 += f * d0
             s1 += f * d1
@@ -258,7 +276,8 @@ def _pmin_row(i, X, P, nbr, a, b, re2):
 @njit(inline="always", **KW)
 def _predict_one(D, i, X, U, X2, U2, Xref, nbr, cnt, stride, fp, ip, dt, wf, wi):
     re = fp[F_RE_L]
-    s0, s1, s2 = _lap_row(D, ip[I_LAP], i, X, U, nbr, i * stride, i * stride + cnt[1, i], re, re * re)
+    a = i * stride
+    s0, s1, s2 = _lap_row(D, ip[I_LAP], i, X, U, nbr, a, a + cnt[0, i], a + cnt[1, i], re, re * re)
     w0, w1, w2 = laplacian_term(ip[I_WALL], D, i, X, U, wf, wi)
     coef = fp[F_COEF_L]
     nu = fp[F_NU]
@@ -339,6 +358,16 @@ def pass_density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, fp,
             _density_one(2, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, fp, ip, wf, wi, False)
     else:
         for r in prange(n_rows):
+            _density_one(3, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, fp, ip, wf, wi, False)
+
+
+@njit(**KW)
+def _density_rows_serial(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, fp, ip, wf, wi):
+    if X.shape[0] == 2:
+        for r in range(n_rows):
+            _density_one(2, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, fp, ip, wf, wi, False)
+    else:
+        for r in range(n_rows):
             _density_one(3, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, fp, ip, wf, wi, False)
 
 
@@ -526,7 +555,10 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
                 si[J_FULL] = 0
             else:
                 na = _affected_rows(mlist, si[J_NMOVED], nbr, cnt, stride, aff, alist)
-            pass_density_rows(X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, fp, ip, wf, wi)
+            if na > SERIAL_ROWS:
+                pass_density_rows(X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, fp, ip, wf, wi)
+            else:  # a handful of rows: not worth waking the threads
+                _density_rows_serial(X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, fp, ip, wf, wi)
             si[J_PHASE] = 3
         else:
             dt = st[S_DT]

@@ -21,7 +21,7 @@ from . import __version__
 from .config import Case, resolved
 from .geometry import domain_bounds, fluid_particles
 from .io.files import CsvWriter, write_json
-from .io.snapshots import write_snapshot
+from .io.snapshots import SnapshotWriter
 from .io.vtu import PvdWriter
 from .kernel import LatticeConstants
 from .engine import LEFT_DOMAIN, STOP, UNSTABLE, Engine
@@ -248,6 +248,7 @@ class Simulation:
         t_end = case.time.end
         compile_s = self.compile()
         output_s = 0.0
+        snaps = SnapshotWriter(self.l0, pmax, case.case.name)
 
         def emit(kinds):
             nonlocal output_s
@@ -262,8 +263,7 @@ class Simulation:
                 pvd.write(self.t, p.x[o], {"velocity": p.u[o], "pressure": p.pressure[o],
                                            "number_density": p.number_density[o], "kind": p.kind[o]})
             if "snapshot" in kinds:
-                write_snapshot(out / "snapshots" / f"snapshot_{count['snapshot']:04d}.png", p.in_input_order(), self.t,
-                               self.l0, pmax, case.case.name)
+                snaps.write(out / "snapshots" / f"snapshot_{count['snapshot']:04d}.png", p.in_input_order(), self.t)
             output_s += time.perf_counter() - t0
 
         if self.engine is None:
@@ -326,6 +326,7 @@ class Simulation:
         finally:
             loop_s = time.perf_counter() - t_loop0 - (output_s - output_before_loop)
             probe_csv.close()
+            snaps.close()
             if bar is not None:
                 bar.close()
         if status == "completed" and oc.vtu and count["vtu"] * events["vtu"] > t_end + 1e-9 and pvd.entries[-1][0] < self.t - 1e-12:

@@ -1,44 +1,105 @@
-"""PNG pictures of the particles coloured by pressure, like the report's figures."""
+"""PNG pictures of the particles coloured by pressure, like the report's figures.
+
+``SnapshotWriter`` keeps one figure for a whole run and only updates the particles, the colours
+and the title from one picture to the next (building a matplotlib figure, its colour bar and its
+layout costs more than drawing it). matplotlib is imported on the first picture only.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ..particles import DUMMY, FLUID, WALL
 
-from ..particles import DUMMY, FLUID, WALL  # noqa: E402
+
+class SnapshotWriter:
+    """Pictures of one run: ``write(path, particles, t)``; the figure size, the pressure scale
+    (0 to ``pmax`` Pa, or the 99th percentile of the first picture) and the fixed particles are
+    set by the first picture."""
+
+    def __init__(self, l0: float, pmax: float | None = None, title: str = ""):
+        self.l0 = l0
+        self.pmax = pmax
+        self.title = title
+        self.fig = None
+
+    def _select(self, particles):
+        x, kind = particles.x, particles.kind
+        d = x.shape[1]
+        fluid = kind == FLUID
+        walls = (kind == WALL) | (kind == DUMMY)
+        if d == 3:  # a slice through the middle of the second axis
+            mid = 0.5 * (x[:, 1].min() + x[:, 1].max())
+            sl = np.abs(x[:, 1] - mid) < 0.5 * self.l0 + 1e-12
+            fluid &= sl
+            walls &= sl
+            axes = (0, 2)
+        else:
+            axes = (0, 1)
+        return fluid, walls, axes
+
+    def _setup(self, particles):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        x, p = particles.x, particles.pressure
+        fluid, walls, (ah, av) = self._select(particles)
+        shown = fluid | walls
+        span = np.ptp(x[shown][:, [ah, av]], axis=0)
+        fig, ax = plt.subplots(figsize=self._size(span), dpi=110)
+        size = max(0.5, (72 * 8.0 / max(span[0], 1e-12) * self.l0) ** 2 * 0.6)
+        ax.scatter(x[walls, ah], x[walls, av], s=size, c="0.6", marker="s", linewidths=0)
+        vmax = self.pmax if self.pmax else max(1.0, float(np.percentile(p[fluid], 99)) if fluid.any() else 1.0)
+        self.sc = ax.scatter(x[fluid, ah], x[fluid, av], s=size, c=p[fluid], cmap="jet", vmin=0, vmax=vmax,
+                             linewidths=0)
+        fig.colorbar(self.sc, ax=ax, label="pressure (Pa)", fraction=0.04, pad=0.02)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("z (m)" if x.shape[1] == 3 else "y (m)")
+        self.t_text = ax.set_title(" ")
+        fig.tight_layout()
+        self.fig, self.ax, self.plt, self.walls_xy = fig, ax, plt, x[walls][:, [ah, av]]
+
+    @staticmethod
+    def _size(span) -> tuple[float, float]:
+        width = 8.0
+        return width, round(max(2.5, min(8.0, width * span[1] / max(span[0], 1e-12))) + 0.6, 1)
+
+    def write(self, path: Path, particles, t: float) -> None:
+        if self.fig is None:
+            self._setup(particles)
+        fluid, _, (ah, av) = self._select(particles)
+        x = particles.x
+        xy = x[fluid][:, [ah, av]]
+        self.sc.set_offsets(xy)
+        self.sc.set_array(particles.pressure[fluid])
+        ax = self.ax
+        ax.ignore_existing_data_limits = True
+        ax.update_datalim(self.walls_xy)
+        if len(xy):
+            ax.update_datalim(xy)
+        ax.autoscale_view()
+        size = self._size(np.ptp(np.concatenate([self.walls_xy, xy]), axis=0))
+        if size != tuple(self.fig.get_size_inches()):  # a splash above the walls: lay out again
+            self.fig.set_size_inches(size)
+            self.fig.tight_layout()
+        self.t_text.set_text(f"{self.title}  t = {t:.3f} s".strip())
+        self.fig.savefig(path)
+
+    def close(self) -> None:
+        if self.fig is not None:
+            self.plt.close(self.fig)
+            self.fig = None
 
 
 def write_snapshot(path: Path, particles, t: float, l0: float, pmax: float | None = None, title: str = "") -> None:
-    x, kind, p = particles.x, particles.kind, particles.pressure
-    d = x.shape[1]
-    fluid = kind == FLUID
-    walls = (kind == WALL) | (kind == DUMMY)
-    if d == 3:  # a slice through the middle of the second axis
-        mid = 0.5 * (x[:, 1].min() + x[:, 1].max())
-        sl = np.abs(x[:, 1] - mid) < 0.5 * l0 + 1e-12
-        fluid &= sl
-        walls &= sl
-        ax_h, ax_v = 0, 2
-    else:
-        ax_h, ax_v = 0, 1
-    span = np.ptp(x[:, [ax_h, ax_v]], axis=0)
-    width = 8.0
-    height = max(2.5, min(8.0, width * span[1] / max(span[0], 1e-12))) + 0.6
-    fig, ax = plt.subplots(figsize=(width, height), dpi=110)
-    size = max(0.5, (72 * width / max(span[0], 1e-12) * l0) ** 2 * 0.6)
-    ax.scatter(x[walls, ax_h], x[walls, ax_v], s=size, c="0.6", marker="s", linewidths=0)
-    vmax = pmax if pmax else max(1.0, float(np.percentile(p[fluid], 99)) if fluid.any() else 1.0)
-    sc = ax.scatter(x[fluid, ax_h], x[fluid, ax_v], s=size, c=p[fluid], cmap="jet", vmin=0, vmax=vmax, linewidths=0)
-    fig.colorbar(sc, ax=ax, label="pressure (Pa)", fraction=0.04, pad=0.02)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("z (m)" if d == 3 else "y (m)")
-    ax.set_title(f"{title}  t = {t:.3f} s".strip())
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    """One picture (see ``SnapshotWriter``)."""
+    w = SnapshotWriter(l0, pmax, title)
+    try:
+        w.write(path, particles, t)
+    finally:
+        w.close()

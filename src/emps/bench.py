@@ -1,0 +1,224 @@
+"""``emps bench``: the dam break at several resolutions, radii, wall models and thread counts.
+
+Each configuration runs in its own process (so that its peak memory and thread count are its
+own): set-up, compile (or load the compiled kernels from the cache), ``warmup`` steps untimed,
+then ``steps`` steps of the time loop timed (no outputs, no probes). Reported per configuration:
+particles (all kinds), steps, wall seconds of the timed loop, compile seconds, particle-steps per
+second, nanoseconds per particle-step, list rebuilds, peak resident memory of the process and the
+bytes per particle allocated by emps (numpy arrays, tracemalloc peak). Results go to
+``bench.json`` and ``bench.png`` (cost per particle-step against particles; it should be flat)
+in the output folder, and a table is printed. Timings on a shared machine are noisy:
+``--repeat`` runs each configuration several times and keeps the fastest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+SIZES = (0.012, 0.006, 0.003, 0.002, 0.0015, 0.00075)  #: l0 (m); 0.002 is the ~25k-particle size
+RADII = (2.1, 3.5)  #: re / l0, the same for the three operators
+THREADS = (1, 2)
+
+
+def _case(l0: float, radius: float, wall: str):
+    from .config import load_case, read_case_dict
+
+    data, _ = read_case_dict("dambreak")
+    data.pop("probes", None)
+    data["output"] = {"vtu": False, "snapshots": False}
+    data["time"]["end"] = 1e9
+    return load_case(data, {"resolution.l0": l0, "kernel.radius_density": radius, "kernel.radius_gradient": radius,
+                            "kernel.radius_laplacian": radius, "wall.model": wall})
+
+
+def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmup: int) -> dict:
+    """One configuration in this process (``threads`` must not exceed NUMBA_NUM_THREADS)."""
+    import math
+    import resource
+    import tracemalloc
+
+    import numba
+
+    numba.set_num_threads(threads)
+    from .simulation import Simulation
+
+    case = _case(l0, radius, wall)
+    t0 = time.perf_counter()
+    Simulation(case).compile()  # compile or load the kernels (on a throw-away copy)
+    compile_s = time.perf_counter() - t0
+    tracemalloc.start()  # from here: what one simulation of this size allocates
+    sim = Simulation(case)
+    sim._advance_engine(math.inf, max_steps=warmup)
+    b0 = sim.engine.builds
+    t0 = time.perf_counter()
+    sim._advance_engine(math.inf, max_steps=steps)
+    loop_s = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    p = sim.particles
+    n = p.n_total - p.n_out
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    return {"l0_m": l0, "radius": radius, "wall": wall, "threads": threads, "n_fluid": p.n_fluid,
+            "n_wall": p.n_wall, "n_dummy": p.n_dummy, "particles": n, "steps": steps, "warmup_steps": warmup,
+            "loop_s": loop_s, "compile_s": compile_s, "particle_steps_per_s": n * steps / loop_s,
+            "ns_per_particle_step": loop_s / (n * steps) * 1e9, "rebuilds": sim.engine.builds - b0,
+            "early_rebuilds": sim.engine.early_builds, "peak_rss_MB": rss / 2**20,
+            "emps_bytes_per_particle": peak / p.n_total, "t_end_s": sim.t}
+
+
+def _spawn(cfg: dict, timeout: float) -> dict:
+    env = dict(os.environ)
+    env["NUMBA_NUM_THREADS"] = str(max(cfg["threads"], int(env.get("NUMBA_NUM_THREADS", "0") or 0)))
+    cmd = [sys.executable, "-m", "emps.bench", "--one", json.dumps(cfg)]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+    if r.returncode != 0:
+        raise RuntimeError(f"configuration {cfg} failed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def default_walls() -> list[str]:
+    from .walls.terms import WALL_TERMS
+
+    return list(WALL_TERMS)
+
+
+def table(rows: list[dict]) -> str:
+    head = (f"{'l0 (m)':>8s} {'re/l0':>5s} {'wall':>10s} {'thr':>3s} {'particles':>9s} {'steps':>6s} {'loop s':>8s} "
+            f"{'compile s':>9s} {'M p-steps/s':>11s} {'ns/p-step':>9s} {'rebuilds':>8s} {'peak MB':>8s} {'B/particle':>10s}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['l0_m']:8.5f} {r['radius']:5.1f} {r['wall']:>10s} {r['threads']:3d} {r['particles']:9d} "
+                     f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} {r['particle_steps_per_s'] / 1e6:11.2f} "
+                     f"{r['ns_per_particle_step']:9.1f} {r['rebuilds']:8d} {r['peak_rss_MB']:8.0f} "
+                     f"{r['emps_bytes_per_particle']:10.0f}")
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    keys = sorted({(r["radius"], r["wall"], r["threads"]) for r in rows})
+    for radius, wall, thr in keys:
+        sel = sorted((r for r in rows if (r["radius"], r["wall"], r["threads"]) == (radius, wall, thr)),
+                     key=lambda r: r["particles"])
+        ax.plot([r["particles"] for r in sel], [r["ns_per_particle_step"] for r in sel], "o-" if thr > 1 else "s--",
+                label=f"re = {radius} l0, {wall}, {thr} thread{'s' if thr > 1 else ''}")
+    ax.set_xscale("log")
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("particles (fluid + wall + dummy)")
+    ax.set_ylabel("cost per particle-step (ns, time loop)")
+    ax.set_title("emps dam break: cost per particle-step (lower is better; flat = scales)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        sys.stderr.write(f"emps: error: {message}\n")
+        raise SystemExit(2)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sizes", type=float, nargs="+", default=list(SIZES), metavar="L0", help="particle spacings l0 (m)")
+    p.add_argument("--radii", type=float, nargs="+", default=list(RADII), metavar="R", help="re / l0 of all operators")
+    p.add_argument("--threads", type=int, nargs="+", default=list(THREADS), metavar="N")
+    p.add_argument("--walls", nargs="+", default=None, metavar="MODEL", help="wall models (default: all the engine has)")
+    p.add_argument("--steps", type=int, default=300, help="timed steps per configuration (default 300)")
+    p.add_argument("--warmup", type=int, default=20, help="untimed steps before (default 20)")
+    p.add_argument("--repeat", type=int, default=1, help="runs per configuration; the fastest is kept")
+    p.add_argument("--out", default="runs/bench", help="folder for bench.json and bench.png (default runs/bench)")
+    p.add_argument("--quick", action="store_true", help="only the three coarsest sizes, 100 steps")
+
+
+def validate(args) -> None:
+    from .config import CaseError
+    from .walls.terms import WALL_TERMS
+
+    if args.quick:
+        args.sizes = [s for s in args.sizes if s >= 0.003] or args.sizes[:3]
+        args.steps = min(args.steps, 100)
+    for s in args.sizes:
+        if not (0.0002 <= s <= 0.05):
+            raise CaseError(f"--sizes: l0 = {s} m is outside 0.0002..0.05 m")
+    for r in args.radii:
+        if not (1.0 < r <= 8.0):
+            raise CaseError(f"--radii: re/l0 = {r} is outside (1, 8]")
+    cpus = os.cpu_count() or 1
+    for t in args.threads:
+        if not (1 <= t <= cpus):
+            raise CaseError(f"--threads: {t} is outside 1..{cpus} (this machine's CPUs)")
+    if args.walls is None:
+        args.walls = default_walls()
+    for w in args.walls:
+        if w not in WALL_TERMS:
+            raise CaseError(f"--walls: '{w}' has no fast-engine terms; choose from {', '.join(WALL_TERMS)}")
+    if args.steps < 1 or args.warmup < 0 or args.repeat < 1:
+        raise CaseError("--steps and --repeat must be at least 1, --warmup at least 0")
+
+
+def main_bench(args) -> int:
+    validate(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    import numba
+
+    meta = {"command": "emps bench " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["bench"] else "emps bench",
+            "cpu_count": os.cpu_count(), "numba": numba.__version__, "python": sys.version.split()[0],
+            "load_average_start": os.getloadavg()}
+    for l0 in args.sizes:
+        for radius in args.radii:
+            for wall in args.walls:
+                for thr in args.threads:
+                    cfg = {"l0": l0, "radius": radius, "wall": wall, "threads": thr, "steps": args.steps,
+                           "warmup": args.warmup}
+                    best = None
+                    for _ in range(args.repeat):
+                        r = _spawn(cfg, timeout=3600)
+                        if best is None or r["loop_s"] < best["loop_s"]:
+                            best = r
+                    best["repeats"] = args.repeat
+                    rows.append(best)
+                    print(table([best]).splitlines()[-1] if len(rows) > 1 else table([best]), flush=True)
+    meta["load_average_end"] = os.getloadavg()
+    (out / "bench.json").write_text(json.dumps({"meta": meta, "results": rows}, indent=1) + "\n")
+    plot(rows, out / "bench.png")
+    print()
+    print(table(rows))
+    print(f"\nwrote {out / 'bench.json'} and {out / 'bench.png'}")
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = _Parser(prog="python -m emps.bench")
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    add_arguments(ap)
+    args = ap.parse_args(argv)
+    if args.one:
+        c = json.loads(args.one)
+        print(json.dumps(run_one(c["l0"], c["radius"], c["wall"], c["threads"], c["steps"], c["warmup"])))
+        return 0
+    from .config import CaseError
+
+    try:
+        return main_bench(args)
+    except CaseError as e:
+        sys.stderr.write(f"emps: error: {e}\n")
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
