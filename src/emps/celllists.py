@@ -10,7 +10,8 @@ is one contiguous index range.
 Each particle ``i < n_list`` (fluid and wall) gets the list of every particle within ``r_list``
 (Verlet list with a skin), stored padded ("ELL"): ``nbr[i * stride + m]`` for ``m < cnt[2, i]``,
 in three segments: fluid neighbours ``m < cnt[0, i]``, then wall neighbours ``m < cnt[1, i]``,
-then dummy neighbours (fluid rows only; wall rows keep fluid and wall neighbours). A pass that
+then dummy neighbours (fluid rows only; wall rows keep their fluid neighbours, and their wall
+neighbours only when the ``min`` or ``cmps`` gradient needs the neighbourhood minimum of P). A pass that
 wants pressure carriers reads ``m < cnt[1, i]``, one that wants the fluid only ``m < cnt[0, i]``:
 no per-pair test of the kind. OUT particles are never listed.
 
@@ -122,7 +123,7 @@ def _scan_block(D, X, i, ci, dims, reach, r2max, start, items, use_items, nbr, b
     """Append to row i every particle of the cells within ``reach`` cells of i's cell (one block)
     closer than ``sqrt(r2max)``; ``items`` maps sorted positions to slots unless ``use_items`` is
     False (the fluid, which is stored in cell order). Returns the new row length (it may exceed
-    ``stride``; then the row is incomplete)."""
+    ``stride``; then the row is incomplete and must be rebuilt with a larger stride)."""
     c0 = ci % dims[0]
     rest = ci // dims[0]
     c1 = rest % dims[1]
@@ -146,20 +147,22 @@ def _scan_block(D, X, i, ci, dims, reach, r2max, start, items, use_items, nbr, b
                 if D > 2:
                     d2 = X[2, j] - x2
                     r2 += d2 * d2
-                if (r2 < r2max) & (j != i):
-                    if m < stride:
-                        nbr[base + m] = j
-                    m += 1
+                # branch-free append (whether a candidate qualifies is unpredictable): write it at
+                # the row's end, keep it by advancing m; past the stride the last slot is reused
+                nbr[base + min(m, stride - 1)] = j
+                m += np.int64((r2 < r2max) & (j != i))
     return m
 
 
 @njit(inline="always", cache=True)
-def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt):
+def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt,
+               wall_wall):
     ci = cell_of(X, i, lo, inv_h, dims)
     base = i * stride
     m = _scan_block(D, X, i, ci, dims, reach, r2max, f_start, f_start, False, nbr, base, 0, stride)
     cnt[0, i] = m
-    m = _scan_block(D, X, i, ci, dims, reach, r2max, w_start, w_items, True, nbr, base, m, stride)
+    if i < nf or wall_wall:
+        m = _scan_block(D, X, i, ci, dims, reach, r2max, w_start, w_items, True, nbr, base, m, stride)
     cnt[1, i] = m
     if i < nf:
         m = _scan_block(D, X, i, ci, dims, reach, r2max, d_start, d_items, True, nbr, base, m, stride)
@@ -169,10 +172,12 @@ def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_i
 
 @njit(parallel=True, cache=True)
 def build_lists(X, n_act, nf, n_list, lo, inv_h, dims, reach, r_list,
-                f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt):
+                f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt, wall_wall):
     """Fill the padded lists of the active fluid rows ``i < n_act`` and the wall rows
-    ``nf <= i < n_list`` (OUT rows ``n_act <= i < nf`` get empty lists). Returns the longest row;
-    if it exceeds ``stride`` the lists are incomplete and must be rebuilt with a larger stride."""
+    ``nf <= i < n_list`` (OUT rows ``n_act <= i < nf`` get empty lists); wall rows get their wall
+    neighbours only if ``wall_wall`` (the neighbourhood minimum of P needs them). Returns the
+    longest row; if it exceeds ``stride`` the lists are incomplete and must be rebuilt with a
+    larger stride."""
     r2max = r_list * r_list
     n_rows = n_act + (n_list - nf)
     longest = 0
@@ -180,13 +185,13 @@ def build_lists(X, n_act, nf, n_list, lo, inv_h, dims, reach, r_list,
         for r in prange(n_rows):
             i = np.int64(r) if r < n_act else np.int64(nf + r - n_act)
             m = _build_row(2, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items,
-                           stride, nbr, cnt)
+                           stride, nbr, cnt, wall_wall)
             longest = max(longest, m)
     else:
         for r in prange(n_rows):
             i = np.int64(r) if r < n_act else np.int64(nf + r - n_act)
             m = _build_row(3, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items,
-                           stride, nbr, cnt)
+                           stride, nbr, cnt, wall_wall)
             longest = max(longest, m)
     for i in range(n_act, nf):
         cnt[0, i] = 0

@@ -725,7 +725,7 @@ class Engine:
         while True:
             longest = build_lists(X, n_act, nf, self.n_list, g.lo, g.inv_h, g.dims, g.reach, self.r_list,
                                   self.f_start, self.w_start, self.w_items, self.d_start, self.d_items,
-                                  self.stride, self.nbr, self.cnt)
+                                  self.stride, self.nbr, self.cnt, bool(self.ip[I_GRAD] != GRAD_SUM))
             if longest <= self.stride:
                 break
             self.stride = int(1.2 * longest) + 8
