@@ -55,16 +55,17 @@ KW = dict(cache=True, fastmath=FASTMATH, error_model="numpy")
 F_CFL_L0, F_C, F_VISC_LIMIT, F_MAX_STEP, F_FIXED, F_NU, F_RHO, F_G = 0, 1, 2, 3, 4, 5, 6, 7  # G: 7..9
 F_RE_L, F_RE_N, F_RE_G, F_COEF_L, F_COEF_G, F_COL, F_REST, F_FLOOR, F_HALF_SKIN, F_VMAX = range(10, 20)
 F_LO, F_HI, F_PRM = 20, 23, 26  # 3, 3 and 5 entries
-N_FP = 31
+F_INV_H, F_RLIST = 31, 32  # cell grid: 1 / cell size, list radius
+N_FP = 33
 # int parameters (ip)
-I_LAP, I_GRAD, I_PCODE, I_WALL, I_INTERVAL, I_NF, I_NLIST, I_STRIDE = range(8)
-N_IP = 8
+I_LAP, I_GRAD, I_PCODE, I_WALL, I_INTERVAL, I_NF, I_NLIST, I_STRIDE, I_REACH, I_WALLWALL, I_EXTRA = range(11)
+N_IP = 11
 # float state (st)
 S_T, S_DT, S_UMAX, S_DTMIN, S_DTMAX, S_DISP = range(6)
 N_ST = 6
 # int state (si)
-J_STEPS, J_SINCE, J_PHASE, J_NACT, J_FULL, J_CLAMPED, J_NOUT, J_NMOVED = range(8)
-N_SI = 8
+J_STEPS, J_SINCE, J_PHASE, J_NACT, J_FULL, J_CLAMPED, J_NOUT, J_NMOVED, J_BUILDS, J_EARLY = range(10)
+N_SI = 10
 # reasons advance() returns
 STOP, REBUILD, LEFT_DOMAIN, UNSTABLE, PAUSE = 0, 1, 2, 3, 4
 SERIAL_ROWS = 256  # recompute fewer affected rows than this without a parallel region
@@ -496,16 +497,56 @@ def _affected_rows(mlist, n_moved, nbr, cnt, stride, aff, alist):
     return na
 
 
+@njit(cache=True)
+def resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, fp, ip, si, grid, early):
+    """Re-sort the fluid by cell (every per-particle array alike, the moved list renumbered) and
+    rebuild the lists at the positions ``X`` of the current stage (``U`` its velocities; the
+    other buffers are permuted too). Returns False if a row did not fit in the stride (the lists
+    are then incomplete: grow ``nbr`` and call again)."""
+    lo, dims, f_start, w_start, w_items, d_start, d_items, order, cells, tmp_f, tmp_i, tmp_b = grid
+    nf = ip[I_NF]
+    inv_h = fp[F_INV_H]
+    n_act = sort_fluid(X, kind, nf, lo, inv_h, dims, order, f_start, cells)
+    nm = si[J_NMOVED]
+    if nm > 0:  # renumber the moved particles of the current step (tmp_i: old slot -> new slot)
+        for s in range(nf):
+            tmp_i[order[s]] = s
+        for t in range(nm):
+            mlist[t] = tmp_i[mlist[t]]
+    permute_columns(X, order, nf, tmp_f)
+    permute_columns(U, order, nf, tmp_f)
+    permute_columns(X2, order, nf, tmp_f)
+    permute_columns(U2, order, nf, tmp_f)
+    permute_columns(DU, order, nf, tmp_f)
+    permute_vector(P, order, nf, tmp_f)
+    permute_vector(N, order, nf, tmp_f)
+    permute_vector(ids, order, nf, tmp_i)
+    permute_vector(kind, order, nf, tmp_b)
+    permute_vector(moved, order, nf, tmp_b)
+    longest = build_lists(X, n_act, nf, ip[I_NLIST], lo, inv_h, dims, ip[I_REACH], fp[F_RLIST], f_start, w_start,
+                          w_items, d_start, d_items, ip[I_STRIDE], nbr, cnt, ip[I_WALLWALL] != 0)
+    for k in range(X.shape[0]):
+        for i in range(nf):
+            Xref[k, i] = X[k, i]
+    si[J_NACT] = n_act
+    si[J_SINCE] = 0
+    si[J_BUILDS] += 1
+    if early:
+        si[J_EARLY] += 1
+    return longest <= ip[I_STRIDE]
+
+
 @njit(cache=True, error_model="numpy")
-def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff, alist,
-            nbr, cnt, fp, ip, st, si, wf, wi, t_stop, max_steps, dt_given, max_phases):
+def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff, alist, ids,
+            nbr, cnt, fp, ip, st, si, wf, wi, grid, t_stop, max_steps, dt_given, max_phases):
     """Run steps until ``t_stop`` (the step that reaches it is shortened to land on it), after
     ``max_steps`` steps, or until Python is needed; returns the reason (``REASONS``).
 
     ``dt_given > 0`` forces that step (``Simulation.step``); otherwise dt follows the time-step
-    rule. ``max_phases > 0`` pauses after that many stages (tests)."""
+    rule. ``max_phases > 0`` pauses after that many stages (tests). List rebuilds are done here
+    unless a wall model registered extra per-particle arrays (then Python permutes them too) or
+    the stride must grow: then ``REBUILD`` is returned."""
     stride = ip[I_STRIDE]
-    n_act = si[J_NACT]
     half_skin2 = fp[F_HALF_SKIN] * fp[F_HALF_SKIN]
     done = 0
     phases = 0
@@ -518,7 +559,10 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
             if done >= max_steps:
                 return STOP
             if si[J_SINCE] >= ip[I_INTERVAL]:
-                return REBUILD
+                if ip[I_EXTRA] or not resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, fp, ip,
+                                             si, grid, False):
+                    return REBUILD
+            n_act = si[J_NACT]
             t = st[S_T]
             if dt_given > 0.0:
                 dt = dt_given
@@ -534,8 +578,11 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
             dmax = pass_predict(X, U, X2, U2, Xref, nbr, cnt, stride, n_act, fp, ip, dt, wf, wi)
             si[J_PHASE] = 1
             if dmax > half_skin2:
-                return REBUILD
+                if ip[I_EXTRA] or not resort(X2, U2, X, U, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, fp, ip,
+                                             si, grid, True):
+                    return REBUILD
         elif ph == 1:
+            n_act = si[J_NACT]
             dt = st[S_DT]
             hits = pass_density(X2, U2, N, P, DU, moved, nbr, cnt, stride, n_act, fp, ip, wf, wi)
             si[J_NMOVED] = 0
@@ -546,8 +593,11 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
                 si[J_PHASE] = 2
                 if dmax > half_skin2:
                     si[J_FULL] = 1
-                    return REBUILD
+                    if ip[I_EXTRA] or not resort(X2, U2, X, U, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, fp,
+                                                 ip, si, grid, True):
+                        return REBUILD
         elif ph == 2:
+            n_act = si[J_NACT]
             if si[J_FULL]:
                 for t_ in range(n_act):
                     alist[t_] = t_
@@ -561,6 +611,7 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
                 _density_rows_serial(X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, fp, ip, wf, wi)
             si[J_PHASE] = 3
         else:
+            n_act = si[J_NACT]
             dt = st[S_DT]
             pass_walls(X2, P, pmin, nbr, cnt, stride, n_act, fp, ip)
             if ip[I_GRAD] != GRAD_SUM:
@@ -591,7 +642,9 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
                         P[i] = 0.0
                 return LEFT_DOMAIN
             if dmax > half_skin2:
-                return REBUILD
+                if ip[I_EXTRA] or not resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, fp, ip,
+                                             si, grid, True):
+                    return REBUILD
             if si[J_CLAMPED]:
                 return STOP
 
@@ -654,8 +707,6 @@ class Engine:
         self.ip = np.zeros(N_IP, np.int64)
         self.st = np.zeros(N_ST)
         self.si = np.zeros(N_SI, np.int64)
-        self.builds = 0
-        self.early_builds = 0
         self.set_parameters()
         self.reset_clock()
         self.lists_valid = False
@@ -687,6 +738,10 @@ class Engine:
         ip[I_WALL] = getattr(sim.wall, "engine_code", 0)
         ip[I_INTERVAL] = case.neighbours.interval
         ip[I_NF], ip[I_NLIST], ip[I_STRIDE] = self.nf, self.n_list, self.stride
+        fp[F_INV_H], fp[F_RLIST] = self.grid.inv_h, self.r_list
+        ip[I_REACH] = self.grid.reach
+        ip[I_WALLWALL] = int(sim.grad_model != GRAD_SUM)
+        ip[I_EXTRA] = len(self.extra)
         data = getattr(sim.wall, "engine_data", None)
         if data is not None:
             self.wf, self.wi = data()
@@ -704,39 +759,36 @@ class Engine:
 
     def rebuild(self, early: bool = False) -> None:
         """Re-sort the fluid by cell (every per-particle array alike) and rebuild the lists at the
-        positions of the current stage."""
-        p, g, nf = self.p, self.grid, self.nf
+        positions of the current stage (the driver does this itself, without Python, unless a
+        wall model registered ``extra`` arrays or a list row outgrew the stride)."""
+        p = self.p
         X, U = self._state_buffers()
-        n_act = sort_fluid(X, p.kind, nf, g.lo, g.inv_h, g.dims, self.order, self.f_start, self._cells)
-        o = self.order
-        for A in (p.xt, p.ut, self.X2, self.U2, self.DU):
-            permute_columns(A, o, nf, self._tmp_f)
-        permute_vector(p.pressure, o, nf, self._tmp_f)
-        permute_vector(p.number_density, o, nf, self._tmp_f)
-        permute_vector(p.ids, o, nf, self._tmp_i)
-        permute_vector(p.kind, o, nf, self._tmp_b)
-        permute_vector(self.moved, o, nf, self._tmp_b)
-        for A in self.extra:
-            A[..., :nf] = A[..., o]
-        if self.si[J_NMOVED] > 0:  # moved particles of the current step, renumbered
-            inv = np.empty(nf, np.int64)
-            inv[o] = np.arange(nf)
-            self.mlist[: self.si[J_NMOVED]] = inv[self.mlist[: self.si[J_NMOVED]]]
-        while True:
-            longest = build_lists(X, n_act, nf, self.n_list, g.lo, g.inv_h, g.dims, g.reach, self.r_list,
-                                  self.f_start, self.w_start, self.w_items, self.d_start, self.d_items,
-                                  self.stride, self.nbr, self.cnt, bool(self.ip[I_GRAD] != GRAD_SUM))
-            if longest <= self.stride:
-                break
+        X2, U2 = (self.X2, self.U2) if X is p.xt else (p.xt, p.ut)
+        while not resort(X, U, X2, U2, self.DU, self.Xref, p.kind, p.number_density, p.pressure, p.ids, self.moved,
+                         self.mlist, self.nbr, self.cnt, self.fp, self.ip, self.si, self._grid(), early):
+            longest = int(self.cnt[2, : self.n_list].max())
             self.stride = int(1.2 * longest) + 8
             self.ip[I_STRIDE] = self.stride
             self.nbr = np.zeros(self.n_list * self.stride, np.int32)
-        self.Xref[:] = X[:, :nf]
-        self.si[J_NACT] = n_act
-        self.si[J_SINCE] = 0
-        self.builds += 1
-        self.early_builds += int(early)
+            self.si[J_BUILDS] -= 1
+            self.si[J_EARLY] -= int(early)
+        o = self.order
+        for A in self.extra:
+            A[..., : self.nf] = A[..., o]
         self.lists_valid = True
+
+    def _grid(self):
+        g = self.grid
+        return (g.lo, g.dims, self.f_start, self.w_start, self.w_items, self.d_start, self.d_items, self.order,
+                self._cells, self._tmp_f, self._tmp_i, self._tmp_b)
+
+    @property
+    def builds(self) -> int:
+        return int(self.si[J_BUILDS])
+
+    @property
+    def early_builds(self) -> int:
+        return int(self.si[J_EARLY])
 
     # -- running --------------------------------------------------------------------------------
     def advance(self, t_stop: float = math.inf, max_steps: int = 2**62, dt: float = 0.0, max_phases: int = 0) -> int:
@@ -749,10 +801,11 @@ class Engine:
         s0 = self.si[J_STEPS]
         while True:
             left = max_steps - (self.si[J_STEPS] - s0)
+            self.ip[I_EXTRA] = len(self.extra)
             reason = advance(p.xt, p.ut, self.X2, self.U2, self.Xref, p.kind, p.number_density, p.pressure, self.pmin,
-                             self.DU, self.moved, self.outflag, self.mlist, self.aff, self.alist, self.nbr, self.cnt,
-                             self.fp, self.ip, self.st, self.si, self.wf, self.wi, float(t_stop),
-                             int(left), float(dt), int(max_phases))
+                             self.DU, self.moved, self.outflag, self.mlist, self.aff, self.alist, p.ids, self.nbr,
+                             self.cnt, self.fp, self.ip, self.st, self.si, self.wf, self.wi, self._grid(),
+                             float(t_stop), int(left), float(dt), int(max_phases))
             if reason == REBUILD:
                 early = not (self.si[J_PHASE] == 0 and self.si[J_SINCE] >= self.ip[I_INTERVAL])
                 self.rebuild(early=early)
