@@ -103,3 +103,31 @@ def test_unstable_run_exits_1_and_keeps_outputs(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "unstable" and "speed" in s["message"]
     assert len((out / "probes.csv").read_text().splitlines()) > 2
+
+
+def test_bench_writes_json_plot_and_table(tmp_path):
+    out = tmp_path / "bench"
+    r = run_cli("bench", "--sizes", "0.024", "--radii", "3.5", "2.1", "--threads", "1", "--steps", "5",
+                "--warmup", "2", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    data = json.loads((out / "bench.json").read_text())
+    rows = data["results"]
+    assert [(x["radius"], x["threads"], x["steps"]) for x in rows] == [(3.5, 1, 5), (2.1, 1, 5)]
+    for x in rows:
+        assert x["particles"] == x["n_fluid"] + x["n_wall"] + x["n_dummy"] and x["loop_s"] > 0
+        assert x["particle_steps_per_s"] == pytest.approx(x["particles"] * 5 / x["loop_s"])
+    assert (out / "bench.png").stat().st_size > 0
+    assert "M p-steps/s" in r.stdout
+
+
+@pytest.mark.parametrize("args,key", [(["--sizes", "7"], "--sizes"), (["--threads", "999"], "--threads"),
+                                      (["--radii", "0.5"], "--radii"), (["--walls", "mirror"], "--walls"),
+                                      (["--steps", "0"], "--steps"), (["--sizes", "abc"], "sizes")])
+def test_bench_bad_input_exits_2(args, key, capsys, tmp_path):
+    try:
+        code = main(["bench", "--out", str(tmp_path), *args])
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and key in err, err

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -667,6 +668,9 @@ class Engine:
     (``[m, n_fluid]`` or ``[n_fluid]`` arrays): they are permuted with the particles."""
 
     def __init__(self, sim, cells_per_radius: int = 2):
+        # Parallel kernels called from compiled code (the driver) need numba's threads started,
+        # which only a call from Python does: get_num_threads() starts them.
+        numba.get_num_threads()
         p = sim.particles
         case = sim.case
         self.sim = sim
