@@ -158,15 +158,17 @@ def _scan_block(D, X, i, ci, dims, reach, r2max, start, items, use_items, nbr, b
 def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt,
                wall_wall):
     ci = cell_of(X, i, lo, inv_h, dims)
-    base = i * stride
-    m = _scan_block(D, X, i, ci, dims, reach, r2max, f_start, f_start, False, nbr, base, 0, stride)
-    cnt[0, i] = m
-    if i < nf or wall_wall:
-        m = _scan_block(D, X, i, ci, dims, reach, r2max, w_start, w_items, True, nbr, base, m, stride)
-    cnt[1, i] = m
-    if i < nf:
-        m = _scan_block(D, X, i, ci, dims, reach, r2max, d_start, d_items, True, nbr, base, m, stride)
-    cnt[2, i] = m
+    m = 0
+    for c in range(3):  # fluid, wall, dummy neighbours (one inlined scan: smaller code, faster compile)
+        if c == 0:
+            start, items = f_start, f_start
+        elif c == 1:
+            start, items = w_start, w_items
+        else:
+            start, items = d_start, d_items
+        if c == 0 or (c == 1 and (i < nf or wall_wall)) or (c == 2 and i < nf):
+            m = _scan_block(D, X, i, ci, dims, reach, r2max, start, items, c > 0, nbr, i * stride, m, stride)
+        cnt[c, i] = m
     return m
 
 
