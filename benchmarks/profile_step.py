@@ -98,6 +98,30 @@ def main(argv=None):
                     ref.grad_model, ref.pressure_model.code, ref._p_prm, ref.g, 0.5 * ref.l0, ref._nstar, q.pressure,
                     ref._pmin, ref._grad, ref._ubuf, ref._speed)
 
+        from emps import operators as O
+        from emps import stepper as S
+        from emps.pressure import pressure_kernel
+
+        nfq, x, u, k, off, nb = q.n_fluid, q.x, q.u, q.kind, nl.nbr_off, nl.nbr
+        ub, sp = ref._ubuf, ref._speed
+        parts = {
+            "laplacian": lambda: O.laplacian(x, k, u, off, nb, ref.re_l, ref.lap_coef, ref.lap_model, nfq, ref._lap),
+            "predictor update": lambda: S._advance_predictor(x, u, k, ref._lap * 0, 0.0, ref.g * 0, 0.0, nfq),
+            "collision": lambda: O.collision(x, u, k, off, nb, case.collision.distance * ref.l0, 0.2, nfq, ub),
+            "collision update": lambda: S._apply_collision(x, u, u[:nfq].copy(), k, 0.0, nfq),
+            "number_density": lambda: O.number_density(x, k, off, nb, ref.re_n, nfq, ref._nstar),
+            "pressure": lambda: pressure_kernel(ref._nstar, k, q.pressure, nfq, ref.pressure_model.code, ref._p_prm),
+            "wall_pressure": lambda: O.wall_pressure(x, k, q.pressure, off, nb, ref.re_g, case.fluid.density, ref.g,
+                                                     0.5 * ref.l0, nfq, q.n_list),
+            "pressure_gradient": lambda: O.pressure_gradient(x, k, q.pressure, ref._pmin, off, nb, ref.re_g,
+                                                             ref.grad_coef, ref.grad_model, nfq, ref._grad),
+            "corrector update": lambda: S._advance_corrector(x, u, k, ref._grad * 0, 1000.0, 0.0, nfq, sp),
+        }
+        pairs_ref = int(off[nfq])
+        print(f"reference step (stepper), {len(nb) / q.n_list:.1f} list entries per row:")
+        for name, f in parts.items():
+            v = best(f, reps)
+            print(f"  {name:50s} {v * 1e6:10.1f} {v / nfq * 1e9:9.1f} {v / pairs_ref * 1e9:9.2f}")
         v = best(ref_step, reps)
         print(f"{'reference step (stepper.predict + correct)':52s} {v * 1e6:10.1f} {v / q.n_fluid * 1e9:9.1f}")
         v = best(lambda: nl.build(q.x, q.kind), max(3, reps // 10))

@@ -24,7 +24,7 @@ from .io.files import CsvWriter, write_json
 from .io.snapshots import SnapshotWriter
 from .io.vtu import PvdWriter
 from .kernel import LatticeConstants
-from .engine import LEFT_DOMAIN, STOP, UNSTABLE, Engine
+from .engine import J_CLAMPED, J_NACT, LEFT_DOMAIN, UNSTABLE, Engine
 from .neighbours import NeighbourList, max_displacement
 from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS, LAP_STANDARD
 from .particles import FLUID, OUT, Particles
@@ -156,23 +156,24 @@ class Simulation:
 
     def _advance_engine(self, t_stop: float, max_steps: int = 2**62, dt: float = 0.0, raise_unstable: bool = True) -> None:
         """Run the engine to ``t_stop`` (or ``max_steps`` steps): particles that leave the domain
-        are logged and the lists rebuilt; an unstable run raises ``RunUnstable``."""
+        are logged and the lists rebuilt; an unstable run raises ``RunUnstable``. Compiled calls
+        are kept to about 2 million particle-steps each, so that Ctrl-C is seen within a second."""
         eng = self.engine
         s0 = self.steps
+        chunk = max(1, 2_000_000 // max(1, self.particles.n_total))
         while True:
             left = max_steps - (self.steps - s0)
             if left <= 0:
                 return
-            reason = eng.advance(t_stop, max_steps=left, dt=dt)
+            reason = eng.advance(t_stop, max_steps=min(left, chunk), dt=dt)
             if reason == UNSTABLE:
                 if raise_unstable:
                     self.check()
                 return
             if reason == LEFT_DOMAIN:
-                self._log_out(np.nonzero(eng.outflag[: eng.si[3]])[0])
+                self._log_out(np.nonzero(eng.outflag[: eng.si[J_NACT]])[0])
                 eng.rebuild(early=True)
-                continue
-            if reason == STOP:
+            if eng.si[J_CLAMPED]:  # the last step was shortened to land on t_stop
                 return
 
     def _log_out(self, gone) -> None:
