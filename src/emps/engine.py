@@ -537,7 +537,7 @@ def resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, fp, 
     return longest <= ip[I_STRIDE]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff, alist, ids,
             nbr, cnt, fp, ip, st, si, wf, wi, grid, t_stop, max_steps, dt_given, max_phases):
     """Run steps until ``t_stop`` (the step that reaches it is shortened to land on it), after
@@ -546,7 +546,8 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
     ``dt_given > 0`` forces that step (``Simulation.step``); otherwise dt follows the time-step
     rule. ``max_phases > 0`` pauses after that many stages (tests). List rebuilds are done here
     unless a wall model registered extra per-particle arrays (then Python permutes them too) or
-    the stride must grow: then ``REBUILD`` is returned."""
+    the stride must grow: then ``REBUILD`` is returned. Releases the GIL (the writer thread
+    writes output files meanwhile)."""
     stride = ip[I_STRIDE]
     half_skin2 = fp[F_HALF_SKIN] * fp[F_HALF_SKIN]
     done = 0

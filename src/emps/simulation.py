@@ -20,6 +20,7 @@ import numpy as np
 from . import __version__
 from .config import Case, resolved
 from .geometry import domain_bounds, fluid_particles
+from .io.background import BackgroundWriter
 from .io.files import CsvWriter, write_json
 from .io.snapshots import SnapshotWriter
 from .io.vtu import PvdWriter
@@ -250,6 +251,8 @@ class Simulation:
         compile_s = self.compile()
         output_s = 0.0
         snaps = SnapshotWriter(self.l0, pmax, case.case.name)
+        writer = BackgroundWriter()
+        last_vtu = [-math.inf]
 
         def emit(kinds):
             nonlocal output_s
@@ -258,13 +261,16 @@ class Simulation:
                 row = [self.t] + self.probes.sample(p)
                 rows.append(row)
                 probe_csv.row(row)
+            # files are written by the writer thread, from copies, while the loop goes on
             if "vtu" in kinds and pvd is not None:
                 o = p.slots_in_input_order()  # files list particles in their original order
                 o = o[p.kind[o] != OUT]
-                pvd.write(self.t, p.x[o], {"velocity": p.u[o], "pressure": p.pressure[o],
-                                           "number_density": p.number_density[o], "kind": p.kind[o]})
+                writer.submit(pvd.write, self.t, p.x[o], {"velocity": p.u[o], "pressure": p.pressure[o],
+                                                          "number_density": p.number_density[o], "kind": p.kind[o]})
+                last_vtu[0] = self.t
             if "snapshot" in kinds:
-                snaps.write(out / "snapshots" / f"snapshot_{count['snapshot']:04d}.png", p.in_input_order(), self.t)
+                writer.submit(snaps.write, out / "snapshots" / f"snapshot_{count['snapshot']:04d}.png",
+                              p.in_input_order(), self.t)
             output_s += time.perf_counter() - t0
 
         if self.engine is None:
@@ -327,11 +333,16 @@ class Simulation:
         finally:
             loop_s = time.perf_counter() - t_loop0 - (output_s - output_before_loop)
             probe_csv.close()
-            snaps.close()
             if bar is not None:
                 bar.close()
-        if status == "completed" and oc.vtu and count["vtu"] * events["vtu"] > t_end + 1e-9 and pvd.entries[-1][0] < self.t - 1e-12:
+        if status == "completed" and oc.vtu and count["vtu"] * events["vtu"] > t_end + 1e-9 and last_vtu[0] < self.t - 1e-12:
             emit(["vtu"])
+        t0 = time.perf_counter()
+        try:
+            writer.close()  # the files still being written
+        finally:
+            snaps.close()
+        output_s += time.perf_counter() - t0
         n_part = p.n_total - p.n_out
         nl = self.engine if self.engine is not None else self.neighbours
         if self.engine is not None and self.steps:
