@@ -154,3 +154,22 @@ def test_particles_leaving_the_domain_are_taken_out_and_logged(tmp_path):
         runs.append(sorted(e["particle"] for e in res.summary["particles_out"]))
         assert np.count_nonzero(sim.particles.kind == OUT) == 3
     assert runs[0] == runs[1]
+
+
+def test_three_dimensions_follow_the_reference():
+    """A small 3D dam break (re = 2.1 l0: 2 wall layers): the engine's 3D code path gives the
+    reference's positions to rounding after 150 steps, and the lists are complete."""
+    case = load_case({"case": {"name": "db3", "dim": 3}, "fluid": {"gravity": [0.0, 0.0, -9.8], "viscosity": 1e-3},
+                      "resolution": {"l0": 0.03},
+                      "kernel": {"radius_density": 2.1, "radius_gradient": 2.1, "radius_laplacian": 2.1},
+                      "geometry": {"tank": [0.6, 0.24, 0.45], "fluid": [{"min": [0, 0, 0], "max": [0.15, 0.24, 0.3]}]},
+                      "output": {"vtu": False, "snapshots": False}})
+    ref, eng = Simulation(case, engine=False), Simulation(case)
+    ref.neighbours.build(ref.particles.x, ref.particles.kind)
+    for _ in range(150):
+        ref.step(ref.timestep(ref.umax))
+    eng.engine.advance(max_steps=150)
+    x, u, _, _ = _in_input_order(eng)
+    assert ref.umax > 0.3  # the column is collapsing
+    assert np.abs(x - ref.particles.x).max() < 1e-12
+    assert eng.umax == pytest.approx(ref.umax, rel=1e-9)
