@@ -4,7 +4,8 @@ Each configuration runs in its own process (so that its peak memory and thread c
 own): set-up, compile (or load the compiled kernels from the cache), ``warmup`` steps untimed,
 then ``steps`` steps of the time loop timed (no outputs, no probes). Reported per configuration:
 particles (all kinds), steps, wall seconds of the timed loop, compile seconds, particle-steps per
-second, nanoseconds per particle-step, list rebuilds, peak resident memory of the process and the
+second, nanoseconds per particle-step (wall, and CPU time of all threads: on a busy machine the
+latter is the cost of the work itself), list rebuilds, peak resident memory of the process and the
 bytes per particle allocated by emps (numpy arrays, tracemalloc peak). Results go to
 ``bench.json`` and ``bench.png`` (cost per particle-step against particles; it should be flat)
 in the output folder, and a table is printed. Timings on a shared machine are noisy:
@@ -56,9 +57,10 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     sim = Simulation(case)
     sim._advance_engine(math.inf, max_steps=warmup)
     b0 = sim.engine.builds
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim._advance_engine(math.inf, max_steps=steps)
     loop_s = time.perf_counter() - t0
+    cpu_s = time.process_time() - c0  # all threads' CPU time: on a busy machine, the work itself
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     p = sim.particles
@@ -67,7 +69,8 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     return {"l0_m": l0, "radius": radius, "wall": wall, "threads": threads, "n_fluid": p.n_fluid,
             "n_wall": p.n_wall, "n_dummy": p.n_dummy, "particles": n, "steps": steps, "warmup_steps": warmup,
             "loop_s": loop_s, "compile_s": compile_s, "particle_steps_per_s": n * steps / loop_s,
-            "ns_per_particle_step": loop_s / (n * steps) * 1e9, "rebuilds": sim.engine.builds - b0,
+            "ns_per_particle_step": loop_s / (n * steps) * 1e9, "cpu_s": cpu_s,
+            "cpu_ns_per_particle_step": cpu_s / (n * steps) * 1e9, "rebuilds": sim.engine.builds - b0,
             "early_rebuilds": sim.engine.early_builds, "peak_rss_MB": rss / 2**20,
             "emps_bytes_per_particle": peak / p.n_total, "t_end_s": sim.t}
 
@@ -90,12 +93,14 @@ def default_walls() -> list[str]:
 
 def table(rows: list[dict]) -> str:
     head = (f"{'l0 (m)':>8s} {'re/l0':>5s} {'wall':>10s} {'thr':>3s} {'particles':>9s} {'steps':>6s} {'loop s':>8s} "
-            f"{'compile s':>9s} {'M p-steps/s':>11s} {'ns/p-step':>9s} {'rebuilds':>8s} {'peak MB':>8s} {'B/particle':>10s}")
+            f"{'compile s':>9s} {'M p-steps/s':>11s} {'ns/p-step':>9s} {'cpu ns':>7s} {'rebuilds':>8s} {'peak MB':>8s} "
+            f"{'B/particle':>10s}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['l0_m']:8.5f} {r['radius']:5.1f} {r['wall']:>10s} {r['threads']:3d} {r['particles']:9d} "
                      f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} {r['particle_steps_per_s'] / 1e6:11.2f} "
-                     f"{r['ns_per_particle_step']:9.1f} {r['rebuilds']:8d} {r['peak_rss_MB']:8.0f} "
+                     f"{r['ns_per_particle_step']:9.1f} {r['cpu_ns_per_particle_step']:7.0f} {r['rebuilds']:8d} "
+                     f"{r['peak_rss_MB']:8.0f} "
                      f"{r['emps_bytes_per_particle']:10.0f}")
     return "\n".join(lines)
 
