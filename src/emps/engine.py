@@ -706,6 +706,7 @@ class Engine:
         self.nbr = np.zeros(self.n_list * self.stride, np.int32)
         self.cnt = np.zeros((3, self.n_list), np.int32)
         self.extra: list[np.ndarray] = []
+        self.chunk_rows: int | None = None  #: rows per dynamically scheduled chunk (0: static; None: n_fluid / 4 threads)
         self.wf = np.zeros((1, 1))
         self.wi = np.zeros((1, 1), np.int64)
         self.fp = np.zeros(N_FP)
@@ -807,10 +808,20 @@ class Engine:
         while True:
             left = max_steps - (self.si[J_STEPS] - s0)
             self.ip[I_EXTRA] = len(self.extra)
-            reason = advance(p.xt, p.ut, self.X2, self.U2, self.Xref, p.kind, p.number_density, p.pressure, self.pmin,
-                             self.DU, self.moved, self.outflag, self.mlist, self.aff, self.alist, p.ids, self.nbr,
-                             self.cnt, self.fp, self.ip, self.st, self.si, self.wf, self.wi, self._grid(),
-                             float(t_stop), int(left), float(dt), int(max_phases))
+            # Dynamic scheduling in chunks of rows: a thread whose core is busy with another
+            # process then does less of the work instead of holding the others up at the end of
+            # every region. Results do not depend on it (each row is computed by one thread, the
+            # reductions are max and integer sums).
+            threads = numba.get_num_threads()
+            chunk = self.chunk_rows if self.chunk_rows is not None else max(32, self.nf // (4 * threads))
+            previous = numba.set_parallel_chunksize(chunk if threads > 1 else 0)
+            try:
+                reason = advance(p.xt, p.ut, self.X2, self.U2, self.Xref, p.kind, p.number_density, p.pressure,
+                                 self.pmin, self.DU, self.moved, self.outflag, self.mlist, self.aff, self.alist, p.ids,
+                                 self.nbr, self.cnt, self.fp, self.ip, self.st, self.si, self.wf, self.wi, self._grid(),
+                                 float(t_stop), int(left), float(dt), int(max_phases))
+            finally:
+                numba.set_parallel_chunksize(previous)
             if reason == REBUILD:
                 early = not (self.si[J_PHASE] == 0 and self.si[J_SINCE] >= self.ip[I_INTERVAL])
                 self.rebuild(early=early)
