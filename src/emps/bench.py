@@ -106,25 +106,30 @@ def table(rows: list[dict]) -> str:
 
 
 def plot(rows: list[dict], path: Path) -> None:
+    """Cost per particle-step against particles: wall time (left) and CPU time of all threads
+    (right; on a busy machine, the cost of the work itself)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), dpi=110, sharey=True)
     keys = sorted({(r["radius"], r["wall"], r["threads"]) for r in rows})
-    for radius, wall, thr in keys:
-        sel = sorted((r for r in rows if (r["radius"], r["wall"], r["threads"]) == (radius, wall, thr)),
-                     key=lambda r: r["particles"])
-        ax.plot([r["particles"] for r in sel], [r["ns_per_particle_step"] for r in sel], "o-" if thr > 1 else "s--",
-                label=f"re = {radius} l0, {wall}, {thr} thread{'s' if thr > 1 else ''}")
-    ax.set_xscale("log")
-    ax.set_ylim(bottom=0)
-    ax.set_xlabel("particles (fluid + wall + dummy)")
-    ax.set_ylabel("cost per particle-step (ns, time loop)")
-    ax.set_title("emps dam break: cost per particle-step (lower is better; flat = scales)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    for ax, key, what in ((axes[0], "ns_per_particle_step", "wall time"),
+                          (axes[1], "cpu_ns_per_particle_step", "CPU time, all threads")):
+        for radius, wall, thr in keys:
+            sel = sorted((r for r in rows if (r["radius"], r["wall"], r["threads"]) == (radius, wall, thr)),
+                         key=lambda r: r["particles"])
+            ax.plot([r["particles"] for r in sel], [r.get(key, float("nan")) for r in sel],
+                    "o-" if thr > 1 else "s--", label=f"re = {radius} l0, {wall}, {thr} thread{'s' if thr > 1 else ''}")
+        ax.set_xscale("log")
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel("particles (fluid + wall + dummy)")
+        ax.set_title(f"cost per particle-step, {what}")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("ns per particle-step (time loop)")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("emps dam break (lower is better; flat = scales)")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
