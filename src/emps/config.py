@@ -104,12 +104,17 @@ class CollisionCfg(Section):
     restitution: Annotated[float, Field(ge=0, le=1)] = 0.2
 
 
-WALL_MODELS = ("particles",)
+WALL_MODELS = ("particles", "one-layer")
 
 
 class WallCfg(Section):
     model: str = "particles"
     layers: Annotated[int, Field(ge=1, le=20)] | None = None  #: total wall + dummy layers (default: derived)
+    # one-layer wall only (walls/one_layer.py, docs/method.md)
+    density_function: Literal["exact", "polynomial"] = "exact"  #: removed layers' density: lattice sum or eq 19/21
+    polynomial_file: str | None = None  #: JSON written by `emps wallfit` (default: fitted at set-up)
+    table_resolution: Annotated[int, Field(ge=2, le=64)] | None = None  #: table nodes per l0 (default 32 2D, 8 3D)
+    min_distance: Annotated[float, Field(gt=0, lt=0.5)] | None = None  #: in l0, f_imp distance (default collision.distance / 2)
 
     @field_validator("model")
     @classmethod

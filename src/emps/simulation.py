@@ -31,6 +31,7 @@ from .pressure import make_pressure_model
 from .probes import ProbeSet
 from .stepper import TimeStep, correct, mark_out, predict
 from .walls import WALL_MODELS
+from .walls.one_layer import add_virtual_density
 
 
 class RunUnstable(RuntimeError):
@@ -90,6 +91,7 @@ class Simulation:
         self._pmin = np.zeros(n)
         self._nstar = np.zeros(p.n_fluid)
         self._p_prm = self.pressure_model.kernel_params()
+        self.wall_terms = self.wall.stepper_terms(self)
         self.t = 0.0
         self.steps = 0
         self.umax = 0.0
@@ -101,12 +103,12 @@ class Simulation:
         p, nl, case = self.particles, self.neighbours, self.case
         nl.ensure(p.x, p.kind, new_step=True)
         predict(p.x, p.u, p.kind, nl.nbr_off, nl.nbr, self.re_l, self.lap_coef, self.lap_model,
-                case.fluid.viscosity, self.g, dt, p.n_fluid, self._lap)
+                case.fluid.viscosity, self.g, dt, p.n_fluid, self._lap, self.wall_terms)
         nl.ensure(p.x, p.kind, new_step=False)
         umax = correct(p.x, p.u, p.kind, nl.nbr_off, nl.nbr, dt, p.n_fluid, p.n_list, case.fluid.density,
                        case.collision.distance * self.l0, case.collision.restitution, self.re_n, self.re_g,
                        self.grad_coef, self.grad_model, self.pressure_model.code, self._p_prm, self.g, 0.5 * self.l0,
-                       self._nstar, p.pressure, self._pmin, self._grad, self._ubuf, self._speed)
+                       self._nstar, p.pressure, self._pmin, self._grad, self._ubuf, self._speed, self.wall_terms)
         p.number_density[: p.n_fluid] = self._nstar
         self.t += dt
         self.steps += 1
@@ -126,6 +128,8 @@ class Simulation:
         p.x[:], p.u[:], p.kind[:], p.pressure[:], p.number_density[:], self.t, self.steps = saved
         nl.nbr = None
         nl.builds = nl.early_builds = 0
+        self.wall_terms.wall_min.fill(np.inf)
+        self.wall_terms.contacts.fill(0)
         return time.perf_counter() - t0
 
     def check(self) -> None:
@@ -274,6 +278,7 @@ class Simulation:
         out = np.zeros(self.particles.n_fluid)
         number_density(self.particles.x, self.particles.kind, self.neighbours.nbr_off, self.neighbours.nbr, self.re_n,
                        self.particles.n_fluid, out)
+        add_virtual_density(self.particles.x, self.particles.kind, self.particles.n_fluid, self.wall_terms, out)
         return out
 
 

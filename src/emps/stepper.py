@@ -23,6 +23,7 @@ from numba import njit, prange
 from .operators import collision, laplacian, minimum_pressure, number_density, pressure_gradient, wall_pressure
 from .particles import FLUID, OUT
 from .pressure import pressure_kernel
+from .walls.one_layer import ONE_LAYER, add_wall_gradient, impermeability, wall_density, wall_predict
 
 
 @njit(parallel=True, cache=True)
@@ -62,24 +63,34 @@ def _advance_corrector(x, u, kind, grad, rho, dt, nf, speed):
 
 
 @njit(cache=True)
-def predict(x, u, kind, nbr_off, nbr, re_lap, lap_coef, lap_model, nu, g, dt, nf, lap):
+def predict(x, u, kind, nbr_off, nbr, re_lap, lap_coef, lap_model, nu, g, dt, nf, lap, wall):
     laplacian(x, kind, u, nbr_off, nbr, re_lap, lap_coef, lap_model, nf, lap)
+    if wall.code == ONE_LAYER:  # wall functions (walls/one_layer.py): eq 26
+        wall_predict(x, u, kind, nf, wall, lap)
     _advance_predictor(x, u, kind, lap, nu, g, dt, nf)
+    if wall.code == ONE_LAYER:  # f_imp
+        impermeability(x, u, kind, nf, wall, False)
 
 
 @njit(cache=True)
 def correct(x, u, kind, nbr_off, nbr, dt, nf, n_list, rho,
             col_dist, restitution, re_n, re_grad, grad_coef, grad_model, p_code, p_prm, g, p_floor,
-            n_star, p, pmin, grad, ubuf, speed):
+            n_star, p, pmin, grad, ubuf, speed, wall):
     collision(x, u, kind, nbr_off, nbr, col_dist, restitution, nf, ubuf)
     _apply_collision(x, u, ubuf, kind, dt, nf)
     number_density(x, kind, nbr_off, nbr, re_n, nf, n_star)
+    if wall.code == ONE_LAYER:  # wall functions: eq 19-21 (and the sums the gradient uses)
+        wall_density(x, kind, nf, wall, n_star)
     pressure_kernel(n_star, kind, p, nf, p_code, p_prm)
     wall_pressure(x, kind, p, nbr_off, nbr, re_grad, rho, g, p_floor, nf, n_list)
     if grad_model != 0:
         minimum_pressure(x, kind, p, nbr_off, nbr, re_grad, pmin)
     pressure_gradient(x, kind, p, pmin, nbr_off, nbr, re_grad, grad_coef, grad_model, nf, grad)
+    if wall.code == ONE_LAYER:  # wall functions: eq 27-29
+        add_wall_gradient(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, wall, grad)
     _advance_corrector(x, u, kind, grad, rho, dt, nf, speed)
+    if wall.code == ONE_LAYER:  # f_imp
+        impermeability(x, u, kind, nf, wall, True)
     return speed.max() if nf > 0 else 0.0
 
 

@@ -48,5 +48,11 @@ class ParticleWall:
         pts, layer = tank_shell(self.tank, self.l0, self.total_layers)
         return pts[layer <= self.wall_layers], pts[layer > self.wall_layers]
 
+    def stepper_terms(self, sim):
+        """No wall functions: every layer is made of particles."""
+        from .one_layer import null_terms
+
+        return null_terms(sim.particles.dim)
+
     def describe(self) -> dict:
         return {"model": self.name, "wall_layers": self.wall_layers, "dummy_layers": self.total_layers - self.wall_layers}
