@@ -1,4 +1,4 @@
-"""Command line: ``emps run``, ``emps cases``.
+"""Command line: ``emps run``, ``emps cases``, ``emps wallfit``.
 
 Exit codes: 0 success, 1 the run went unstable or failed, 2 bad input (one line on stderr naming
 the key and what is wrong), 130 interrupted.
@@ -28,6 +28,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case key by its dotted name, e.g. --set time.end=0.5")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     sub.add_parser("cases", help="list the built-in cases")
+    w = sub.add_parser("wallfit", help="fit the report's wall polynomials (eq 19, 21) to a multi-layer run")
+    w.add_argument("case", help="built-in case name or path to a .toml case file")
+    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case key by its dotted name")
+    w.add_argument("--time", type=float, default=None, help="simulated time to sample, s (default: min(time.end, 1))")
+    w.add_argument("--every", type=int, default=10, help="steps between samples (default 10)")
+    w.add_argument("--out", help="JSON file for wall.polynomial_file (default runs/<case>/wallfit.json)")
     return p
 
 
@@ -70,13 +77,19 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_wallfit(args) -> int:
+    from .walls.wallfit import wallfit_command
+
+    return wallfit_command(args)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()
         return 2
     try:
-        return {"run": cmd_run, "cases": cmd_cases}[args.command](args)
+        return {"run": cmd_run, "cases": cmd_cases, "wallfit": cmd_wallfit}[args.command](args)
     except CaseError as e:
         sys.stderr.write(f"emps: error: {e}\n")
         return 2

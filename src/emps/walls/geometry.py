@@ -240,6 +240,16 @@ class WallGeometry:
 
 
 @njit(inline="always", cache=True)
+def plane_distance(x, i, planes, e):
+    """Signed distance (m) of particle i to the plane of element e, > 0 on the fluid side."""
+    d = x.shape[1]
+    s = -planes[e, d]
+    for k in range(d):
+        s += planes[e, k] * x[i, k]
+    return s
+
+
+@njit(inline="always", cache=True)
 def element_distance(x, i, planes, edges, counts, e):
     """``(s, out2)`` for particle i and element e: signed plane distance (m, > 0 on the fluid side)
     and the squared distance (m^2) of its projection outside the element's edges (0 when facing)."""

@@ -30,8 +30,9 @@ their virtual lattice (``walls.lattice``), evaluated in compiled code at every s
 Reasoning and measurements: docs/method.md ("Walls", "one-layer").
 
 Per-particle buffers (fluid only, ``[n_fluid]``): ``near`` (1 when a virtual box is in reach),
-``wall_min`` (the smallest signed distance to a facing wall element seen at the end of any step,
-before the impermeability acted, m), ``contacts`` (how many times it acted).
+``wall_min`` (the smallest signed distance, within l0, to a facing wall element seen at the end of
+any step before the impermeability acted, m; inf if never within l0), ``contacts`` (how many times
+it acted).
 """
 
 from __future__ import annotations
@@ -43,8 +44,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernel import weight
+from ..geometry import cells
 from ..particles import FLUID, WALL
-from .geometry import WallGeometry, element_distance
+from .geometry import WallGeometry, element_distance, plane_distance
 from .lattice import (COMP_DENSITY, COMP_G, COMP_LAPLACIAN, LAP_HIGHER, LAP_STANDARD, box_sums, default_nodes_per_l0,
                       n_components, orthant_table)
 from .particles import layers_needed
@@ -221,8 +223,10 @@ def impermeability_kernel(x, u, kind, nf, planes, edges, counts, prm, record, wa
             continue
         closest = np.inf
         for e in range(planes.shape[0]):
+            if abs(plane_distance(x, i, planes, e)) >= band:  # cheap rejection: farther than l0
+                continue
             s, out2 = element_distance(x, i, planes, edges, counts, e)
-            if out2 > 0.0 or s <= -band:
+            if out2 > 0.0:
                 continue
             if s < closest:
                 closest = s
@@ -298,6 +302,9 @@ class OneLayerWall:
         self.min_distance = (case.wall.min_distance if case.wall.min_distance is not None
                              else 0.5 * case.collision.distance) * self.l0
         self.polynomial = None
+        n = [cells(t, self.l0) for t in case.geometry.tank]
+        self.geometry_size = [v * self.l0 for v in n]  #: m, the tank as re-meshed at l0
+        self.geometry_top = self.geometry_size[-1]  #: m, top of the tank walls
 
     def build(self) -> tuple[np.ndarray, np.ndarray]:
         """(first-layer wall positions, no dummies), ``[m, d]`` in m."""
@@ -308,15 +315,24 @@ class OneLayerWall:
         lap = LAP_STANDARD if self.case.laplacian.model == "standard" else LAP_HIGHER
         return orthant_table(self.dim, k.radius_density, k.radius_laplacian, k.radius_gradient, lap, self.nodes_per_l0)
 
-    def stepper_terms(self, sim) -> WallTerms:
-        """The compiled step's wall data for the simulation ``sim`` (its constants and particles)."""
-        case, l0, d = self.case, self.l0, self.dim
-        nf = sim.particles.n_fluid
+    def _table_terms(self) -> dict:
+        """The arrays of the removed layers' sums that need no simulation constants."""
         table, tab = self.table()
         boxes, dens_only = self.geometry.box_arrays()
         planes, edges, counts = self.geometry.element_arrays()
         prm = np.zeros(N_PRM)
-        prm[P_L0] = l0
+        prm[P_L0] = self.l0
+        prm[P_BAND] = self.case.kernel.radius_density - 1.5
+        return {"table": table, "tab": tab, "boxes": boxes, "dens_only": dens_only, "planes": planes,
+                "edges": edges, "counts": counts, "prm": prm}
+
+    def stepper_terms(self, sim) -> WallTerms:
+        """The compiled step's wall data for the simulation ``sim`` (its constants and particles)."""
+        case, l0, d = self.case, self.l0, self.dim
+        nf = sim.particles.n_fluid
+        t = self._table_terms()
+        table, tab, boxes, dens_only = t["table"], t["tab"], t["boxes"], t["dens_only"]
+        planes, edges, counts, prm = t["planes"], t["edges"], t["counts"], t["prm"]
         prm[P_LAPCOEF] = sim.lap_coef
         prm[P_LAPSCALE] = 1.0 if case.laplacian.model == "standard" else 1.0 / l0**2
         prm[P_GRADCOEF] = sim.grad_coef
@@ -325,13 +341,12 @@ class OneLayerWall:
         prm[P_FLOOR] = 0.5 * l0
         prm[P_DMIN] = self.min_distance
         prm[P_REST] = case.collision.restitution
-        prm[P_BAND] = case.kernel.radius_density - 1.5
         poly_exp = np.zeros((0, 3), np.int64)
         poly_coef = np.zeros((3, 20))
         if self.density_function == "polynomial":
             from .wallfit import exponent_table, polynomial_for
 
-            self.polynomial = polynomial_for(self, table, tab, boxes, dens_only)
+            self.polynomial = polynomial_for(self)
             poly_exp = exponent_table(d)
             poly_coef = self.polynomial.coef_array(d)
             prm[P_POLY] = 1.0

@@ -1,0 +1,313 @@
+"""The report's polynomial wall weight functions (eq 19-21), fitted by least squares, and ``emps wallfit``.
+
+The removed layers' number density ``Z`` near walls is fitted as a cubic polynomial of the
+distances ``s = r / l0`` (to the wall line, in l0) to the walls within the band ``s < re_n/l0 - 1.5``
+(beyond it the removed layers are out of reach):
+
+- one wall (eq 19): ``Z(s) = a s^3 + b s^2 + c s + d``;
+- two walls, a corner in 2D or an edge in 3D (eq 21): the full cubic in ``(s1, s2)``, 10 terms;
+- three walls, a corner in 3D (the report: "also a function for three walls"): the cubic in
+  ``(s1, s2, s3)``, 20 terms.
+
+The distances are sorted (``s1 <= s2 <= s3``): on the square lattice all corners are alike, so
+one function serves the wall-floor and wall-wall corners. The report solved the normal equations
+``x = inv(A'A) A' b`` in Octave; emps uses ``numpy.linalg.lstsq`` (same minimiser, better
+conditioned). The report quotes a maximum relative error of 5 % (eq 20).
+
+``emps wallfit CASE`` samples ``Z`` in a multi-layer (``particles``) run of the case, at the
+fluid particles' positions, by direct summation over the removed layers, fits the polynomials,
+prints them with their maximum relative error next to the exact table's (``walls.lattice``) on
+the same samples, and writes them to a JSON file for ``wall.polynomial_file``. Without such a
+file, ``wall.density_function = "polynomial"`` fits them at set-up to samples of the exact sums.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..particles import FLUID
+
+#: relative errors are taken over samples with Z at least this fraction of n0 (Z -> 0 at the band's edge)
+REL_FLOOR = 0.01
+
+
+def monomials(k: int) -> list[tuple[int, ...]]:
+    """Exponents of the monomials of total degree <= 3 in k variables, highest degree first
+    (for k = 1: s^3, s^2, s, 1 as in eq 19)."""
+    out = [e for e in itertools.product(range(4), repeat=k) if sum(e) <= 3]
+    return sorted(out, key=lambda e: (-sum(e), tuple(-v for v in e)))
+
+
+def exponent_table(dim: int) -> np.ndarray:
+    """Exponents ``[20, 3]`` of the three-variable cubic; the fits of fewer variables use its first
+    columns (their other coefficients are zero)."""
+    return np.array(monomials(3), dtype=np.int64)
+
+
+def _design(s: np.ndarray, k: int) -> np.ndarray:
+    return np.stack([np.prod(s[:, :k] ** np.array(e), axis=1) for e in monomials(k)], axis=1)
+
+
+@dataclass
+class WallPolynomial:
+    """Fitted coefficients per number of near walls ``k`` (in the order of ``monomials(k)``)."""
+
+    dim: int
+    radius_density: float
+    total_layers: int
+    coefs: dict[int, np.ndarray] = field(default_factory=dict)
+    max_rel_error: dict[int, float] = field(default_factory=dict)  #: over samples with Z >= REL_FLOOR n0
+    max_abs_error: dict[int, float] = field(default_factory=dict)  #: max |dZ| / n0
+    n_samples: dict[int, int] = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def band(self) -> float:
+        return self.radius_density - 1.5
+
+    def evaluate(self, s: np.ndarray, k: int) -> np.ndarray:
+        """Z at sorted distances ``s`` ``[m, >=k]`` (l0) for k near walls (numpy reference)."""
+        return np.maximum(_design(np.asarray(s, dtype=np.float64), k) @ self.coefs[k], 0.0)
+
+    def coef_array(self, dim: int) -> np.ndarray:
+        """Coefficients ``[3, 20]`` aligned with ``exponent_table`` (row k - 1)."""
+        full = monomials(3)
+        out = np.zeros((3, len(full)))
+        for k, c in self.coefs.items():
+            for e, v in zip(monomials(k), c):
+                out[k - 1, full.index(tuple(e) + (0,) * (3 - k))] = v
+        return out
+
+    def describe(self) -> dict:
+        return {"source": self.source, "n_samples": {str(k): v for k, v in self.n_samples.items()},
+                "max_relative_error": {str(k): v for k, v in self.max_rel_error.items()},
+                "max_error_over_n0": {str(k): v for k, v in self.max_abs_error.items()}}
+
+    def to_json(self) -> dict:
+        return {"emps_wallfit": 1, "dim": self.dim, "radius_density": self.radius_density,
+                "total_layers": self.total_layers, "distance_unit": "l0", "source": self.source,
+                "monomials": {str(k): [list(e) for e in monomials(k)] for k in self.coefs},
+                "coefficients": {str(k): c.tolist() for k, c in self.coefs.items()},
+                "max_relative_error": {str(k): v for k, v in self.max_rel_error.items()},
+                "max_error_over_n0": {str(k): v for k, v in self.max_abs_error.items()},
+                "n_samples": {str(k): v for k, v in self.n_samples.items()}}
+
+    @classmethod
+    def from_json(cls, data: dict) -> "WallPolynomial":
+        p = cls(int(data["dim"]), float(data["radius_density"]), int(data["total_layers"]), source=data.get("source", ""))
+        for key, c in data["coefficients"].items():
+            k = int(key)
+            c = np.asarray(c, dtype=np.float64)
+            if c.shape != (len(monomials(k)),):
+                raise ValueError(f"{len(monomials(k))} coefficients expected for {k} walls, got {c.size}")
+            p.coefs[k] = c
+            p.max_rel_error[k] = float(data.get("max_relative_error", {}).get(key, np.nan))
+            p.max_abs_error[k] = float(data.get("max_error_over_n0", {}).get(key, np.nan))
+            p.n_samples[k] = int(data.get("n_samples", {}).get(key, 0))
+        return p
+
+
+def relative_errors(z_ref: np.ndarray, z: np.ndarray, n0: float) -> tuple[float, float]:
+    """(max |z - z_ref| / z_ref over z_ref >= REL_FLOOR n0, max |z - z_ref| / n0)."""
+    sel = z_ref >= REL_FLOOR * n0
+    rel = float(np.max(np.abs(z[sel] - z_ref[sel]) / z_ref[sel])) if sel.any() else float("nan")
+    return rel, float(np.max(np.abs(z - z_ref)) / n0) if len(z) else float("nan")
+
+
+def fit(samples: dict[int, tuple[np.ndarray, np.ndarray]], dim: int, radius_density: float, total_layers: int,
+        n0: float, source: str) -> WallPolynomial:
+    """Least-squares cubics (eq 19, 21) from ``{k: (sorted distances [m, k] in l0, Z [m])}``."""
+    poly = WallPolynomial(dim, radius_density, total_layers, source=source)
+    for k, (s, z) in sorted(samples.items()):
+        if len(z) < 2 * len(monomials(k)):
+            continue
+        a = _design(s, k)
+        poly.coefs[k] = np.linalg.lstsq(a, z, rcond=None)[0]
+        poly.max_rel_error[k], poly.max_abs_error[k] = relative_errors(z, poly.evaluate(s, k), n0)
+        poly.n_samples[k] = int(len(z))
+    return poly
+
+
+# -- sampling -----------------------------------------------------------------------------------------
+def classify(geometry, x: np.ndarray, band: float, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """For points ``x`` ``[m, d]``: the number of facing walls within ``band`` (l0), capped at d, and
+    their sorted distances ``[m, 3]`` (l0, inf-padded)."""
+    s, facing = geometry.distances(x)
+    s = np.where(facing, np.maximum(s / geometry.l0, 0.0), np.inf)
+    s = np.where(s < band, s, np.inf)
+    s.sort(axis=1)
+    k = np.minimum(np.isfinite(s).sum(axis=1), dim)
+    pad = np.full((len(x), 3), np.inf)
+    m = min(3, s.shape[1])
+    pad[:, :m] = s[:, :m]
+    return k, pad
+
+
+def exact_density(model, x: np.ndarray) -> np.ndarray:
+    """Z_n of the exact table at points ``x`` (compiled kernel of the one-layer wall)."""
+    from .one_layer import P_POLY, wall_density_kernel
+
+    terms = model._table_terms()
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    kind = np.full(len(x), FLUID, np.int8)
+    vals = np.zeros((len(x), terms["table"].shape[1]))
+    near = np.zeros(len(x), np.int8)
+    out = np.zeros(len(x))
+    prm = terms["prm"].copy()
+    prm[P_POLY] = 0.0
+    wall_density_kernel(x, kind, len(x), terms["boxes"], terms["dens_only"], terms["table"], terms["tab"],
+                        terms["planes"], terms["edges"], terms["counts"], prm, np.zeros((0, 3), np.int64),
+                        np.zeros((3, 20)), vals, near, out)
+    return out
+
+
+def _below_wall_tops(model, x: np.ndarray) -> np.ndarray:
+    """Points at least re below the top of the tank walls (no wall-end effects)."""
+    top = model.geometry_top
+    return x[:, -1] < top - model.case.kernel.radius_density * model.l0
+
+
+def samples_from_exact(model, n: int = 6000, seed: int = 0) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Random points of the tank within the band of its walls (drawn towards the walls so that
+    corners get their share), with Z from the exact sums."""
+    rng = np.random.default_rng(seed)
+    l0, d = model.l0, model.dim
+    band = model.case.kernel.radius_density - 1.5
+    size = np.array(model.geometry_size)
+    lo_s = model.min_distance / l0
+    u = rng.uniform(0, 1, (n, d))
+    pick = rng.integers(0, 4, (n, d))  # 0, 1: anywhere; 2: near the low wall; 3: near the high wall
+    x = np.where(pick < 2, u * size, np.where(pick == 2, u * band * l0, size - u * band * l0))
+    x = x[_below_wall_tops(model, x)]
+    k, s = classify(model.geometry, x, band, d)
+    keep = (k > 0) & (s[:, 0] >= lo_s)
+    x, k, s = x[keep], k[keep], s[keep]
+    z = exact_density(model, x)
+    return {kk: (s[k == kk, :kk], z[k == kk]) for kk in range(1, d + 1)}
+
+
+def polynomial_for(model) -> WallPolynomial:
+    """The polynomials of a one-layer run: from ``wall.polynomial_file``, else fitted to the exact sums."""
+    from ..config import CaseError
+    from ..kernel import initial_number_density
+
+    case = model.case
+    n0 = initial_number_density(case.kernel.radius_density, model.dim)
+    path = case.wall.polynomial_file
+    if path:
+        try:
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+            poly = WallPolynomial.from_json(data)
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise CaseError(f"key 'wall.polynomial_file': cannot read {path!r}: {e}") from None
+        want = (model.dim, case.kernel.radius_density, model.equivalent_total_layers)
+        have = (poly.dim, poly.radius_density, poly.total_layers)
+        if have != want:
+            raise CaseError(f"key 'wall.polynomial_file': fitted for (dim, radius_density, layers) = {have}, "
+                            f"this case needs {want}")
+        if not all(k in poly.coefs for k in range(1, model.dim + 1)):
+            raise CaseError(f"key 'wall.polynomial_file': needs fits for 1..{model.dim} walls, has {sorted(poly.coefs)}")
+        return poly
+    return fit(samples_from_exact(model), model.dim, case.kernel.radius_density, model.equivalent_total_layers, n0,
+               "least squares on samples of the exact lattice sums (set-up)")
+
+
+def samples_from_run(case, t_end: float, every: int, progress=None):
+    """Run ``case`` with the multi-layer wall to ``t_end`` and sample, every ``every`` steps, the
+    removed layers' density at the fluid particles within the band of a wall, by direct summation
+    (a KD-tree over the removed layers). Returns ``(samples, points, z, model)``."""
+    from scipy.spatial import cKDTree
+
+    from ..config import load_case
+    from ..simulation import Simulation
+    from .one_layer import OneLayerWall
+
+    data = case.model_dump(mode="json")
+    data["wall"]["model"] = "particles"
+    data["time"]["end"] = t_end
+    multi = Simulation(load_case(data))
+    one = OneLayerWall(case)
+    l0, d = one.l0, one.dim
+    re_n = case.kernel.radius_density * l0
+    band = case.kernel.radius_density - 1.5
+    removed = one.geometry.virtual_points()
+    tree = cKDTree(removed)
+    p = multi.particles
+    multi.neighbours.build(p.x, p.kind)
+    pts = []
+    while multi.t < t_end * (1 - 1e-12):
+        multi.step(min(multi.timestep(multi.umax), t_end - multi.t))
+        multi.check()
+        if multi.steps % every == 0:
+            xf = p.x[: p.n_fluid][p.kind[: p.n_fluid] == FLUID]
+            xf = xf[_below_wall_tops(one, xf)]
+            k, _ = classify(one.geometry, xf, band, d)
+            pts.append(xf[k > 0].copy())
+            if progress:
+                progress(multi.t)
+    x = np.concatenate(pts) if pts else np.zeros((0, d))
+    z = np.zeros(len(x))
+    for a, nb in enumerate(tree.query_ball_point(x, re_n)):
+        if nb:
+            r = np.sqrt(((removed[nb] - x[a]) ** 2).sum(axis=1))
+            z[a] = np.where(r < re_n, re_n / r - 1.0, 0.0).sum()
+    k, s = classify(one.geometry, x, band, d)
+    samples = {kk: (s[k == kk, :kk], z[k == kk]) for kk in range(1, d + 1)}
+    return samples, x, z, one, multi.steps
+
+
+def wallfit_command(args) -> int:
+    """``emps wallfit``: see the module docstring. Returns the exit code."""
+    import sys
+
+    from ..config import CaseError, load_case
+    from ..kernel import initial_number_density
+    from ..simulation import RunUnstable
+
+    case = load_case(args.case, args.overrides)
+    t_end = args.time if args.time is not None else min(case.time.end, 1.0)
+    if not t_end > 0:
+        raise CaseError(f"--time {args.time}: must be positive")
+    if args.every < 1:
+        raise CaseError(f"--every {args.every}: must be at least 1")
+    out = Path(args.out) if args.out else Path("runs") / case.case.name / "wallfit.json"
+    try:
+        samples, x, z, one, steps = samples_from_run(case, t_end, args.every)
+    except RunUnstable as e:
+        sys.stderr.write(f"emps: run unstable: {e}\n")
+        return 1
+    d = one.dim
+    n0 = initial_number_density(case.kernel.radius_density, d)
+    poly = fit(samples, d, case.kernel.radius_density, one.equivalent_total_layers, n0,
+               f"emps wallfit {case.case.name}: particles run to t = {t_end:g} s, every {args.every} steps")
+    z_exact = exact_density(one, x) if len(x) else np.zeros(0)
+    k, _ = classify(one.geometry, x, case.kernel.radius_density - 1.5, d)
+    names = {1: "one wall (eq 19)", 2: "two walls (eq 21)", 3: "three walls"}
+    print(f"emps wallfit: {case.case.name}, {d}D, l0 = {one.l0:g} m, re_n = {case.kernel.radius_density:g} l0, "
+          f"{one.equivalent_total_layers} wall layers; {steps} steps to t = {t_end:g} s, {len(z)} samples")
+    print("Z = removed layers' number density at a fluid particle; s = distance to the wall line / l0")
+    for kk, c in sorted(poly.coefs.items()):
+        terms = " + ".join(f"({v:.6g})" + "".join(f" s{a + 1}^{e}" if e > 1 else (f" s{a + 1}" if e else "")
+                                                   for a, e in enumerate(ex)) for v, ex in zip(c, monomials(kk)))
+        print(f"  {names[kk]}: Z = {terms}".replace("s1", "s" if kk == 1 else "s1"))
+    print(f"max relative error |Z - Z_run| / Z_run (samples with Z_run >= {REL_FLOOR:.0%} n0), and max |Z - Z_run| / n0:")
+    print(f"  {'':18s} {'samples':>8s} {'polynomial':>12s} {'exact table':>12s} {'poly / n0':>10s} {'table / n0':>10s}")
+    for kk in sorted(poly.coefs):
+        sel = k == kk
+        rel_t, abs_t = relative_errors(z[sel], z_exact[sel], n0)
+        print(f"  {names[kk]:18s} {poly.n_samples[kk]:8d} {poly.max_rel_error[kk]:11.3%} {rel_t:11.4%} "
+              f"{poly.max_abs_error[kk]:9.3%} {abs_t:9.4%}")
+    for kk in range(1, d + 1):
+        if kk not in poly.coefs:
+            print(f"  {names[kk]}: too few samples to fit ({len(samples.get(kk, ([], []))[1])})")
+    from ..io.files import write_json
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, poly.to_json())
+    print(f"wrote {out} (use: --set wall.density_function=polynomial --set wall.polynomial_file={out})")
+    return 0
