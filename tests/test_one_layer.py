@@ -128,6 +128,46 @@ def test_wall_laplacian_and_gradient_equal_multilayer(dim, rn, rg, rl, lap_model
 
 
 @pytest.mark.parametrize("dim", [2, 3])
+def test_pressure_points_by_their_definition(dim):
+    """The removed layers' pressure term equals its definition, a direct sum over the pressure
+    points v within re_grad of (P_i + P_v) x_iv w / r^2, P_v = max(0, P~_i + rho g . x_iv), P~_i the
+    kernel average of the first-layer wall pressures carried to x_i: in the bulk (closed form with
+    the tabulated moments) and near the free surface beside a wall (explicit sum, clipped)."""
+    sim = Simulation(_tank_case(dim, **{"wall.model": "one-layer"}))
+    p, nl, nf, l0 = sim.particles, sim.neighbours, sim.particles.n_fluid, sim.l0
+    sim.neighbours.build(p.x, p.kind)
+    z_top = p.x[:nf, -1].max()
+    P = np.maximum(0.0, 1000 * 9.8 * (z_top - 1.5 * l0 - p.x[:, -1]))  # the top rows at 0
+    from emps.operators import wall_pressure
+
+    wall_pressure(p.x, p.kind, P, nl.nbr_off, nl.nbr, sim.re_g, 1000.0, sim.g, 0.5 * l0, nf, p.n_list)
+    wt = sim.wall_terms
+    wall_density(p.x, p.kind, nf, wt, np.zeros(nf))
+    grad = np.zeros((nf, dim))
+    add_wall_gradient(p.x, p.kind, P, np.zeros(p.n_total), nl.nbr_off, nl.nbr, sim.g, 0, nf, wt, grad)
+    vp = sim.wall.geometry.virtual_points(density_only=False)
+    walls = np.nonzero(p.kind == 1)[0]
+    ref = np.zeros((nf, dim))
+    clipped = 0
+    for i in np.nonzero(wt.near[:nf])[0]:
+        xi = p.x[i]
+        dw = p.x[walls] - xi
+        rw = np.sqrt((dw**2).sum(1))
+        k = rw < sim.re_g
+        w = sim.re_g / np.maximum(rw[k], 0.5 * l0) - 1
+        p_wall = (w * (P[walls][k] - 1000 * dw[k] @ sim.g)).sum() / w.sum() if k.any() else P[i]
+        rel = vp - xi
+        r = np.sqrt((rel**2).sum(1))
+        k = r < sim.re_g
+        pv_lin = p_wall + 1000 * rel[k] @ sim.g
+        clipped += bool((pv_lin < 0).any())
+        f = (P[i] + np.maximum(pv_lin, 0)) * (sim.re_g / r[k] - 1) / r[k] ** 2
+        ref[i] = sim.grad_coef * (f[:, None] * rel[k]).sum(0)
+    assert clipped >= 4  # particles on both paths
+    assert np.abs(grad - ref).max() <= 1e-10 * np.abs(ref).max()  # lattice positions: table nodes
+
+
+@pytest.mark.parametrize("dim", [2, 3])
 def test_exact_sums_off_lattice(dim):
     """At random points near walls and corners the tabulated Z matches the direct sum over the
     removed layers within the interpolation error bound, point by point. Multilinear interpolation

@@ -73,7 +73,7 @@ def null_terms(dim: int, n_fluid: int = 0) -> WallTerms:
 
 
 # -- compiled terms ----------------------------------------------------------------------------------
-# The parallel kernels take plain arrays: numba (0.60-0.61 at least) silently drops writes made
+# The parallel kernels take plain arrays: numba (0.68 here) silently drops writes made
 # through the fields of a namedtuple inside a prange body; the serial hooks unpack ``WallTerms``.
 @njit(inline="always", cache=True)
 def _poly_density(x, i, planes, edges, counts, prm, poly_exp, poly_coef):
@@ -164,15 +164,52 @@ def wall_density_kernel(x, kind, nf, boxes, dens_only, table, tab, planes, edges
         n_star[i] += vals[i, COMP_DENSITY]
 
 
+@njit(inline="always", cache=True)
+def _box_range(x, i, boxes, b, k, reach, l0):
+    """Index range ``[m0, m1]`` of box b's lattice points along axis k within ``reach`` of x[i]."""
+    lo = boxes[b, 0, k]
+    n = int(round((boxes[b, 1, k] - lo) / l0))
+    m0 = max(0, int(math.ceil((x[i, k] - reach - lo) / l0 - 0.5)))
+    m1 = min(n - 1, int(math.floor((x[i, k] + reach - lo) / l0 - 0.5)))
+    return m0, m1
+
+
+@njit(inline="always", cache=True)
+def _lowest_point_pressure(x, i, boxes, dens_only, g, rho, p_wall, reach, l0):
+    """Lowest ``P~ + rho g . (x_v - x_i)`` over the pressure points within the reach cube of i."""
+    d = x.shape[1]
+    low = np.inf
+    for b in range(boxes.shape[0]):
+        if dens_only[b]:
+            continue
+        v = 0.0
+        empty = False
+        for k in range(d):
+            m0, m1 = _box_range(x, i, boxes, b, k, reach, l0)
+            if m1 < m0:
+                empty = True
+                break
+            m = m0 if g[k] > 0.0 else m1
+            v += g[k] * (boxes[b, 0, k] + (m + 0.5) * l0 - x[i, k])
+        if not empty:
+            low = min(low, p_wall + rho * v)
+    return low
+
+
 @njit(parallel=True, cache=True)
-def add_wall_gradient_kernel(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, prm, vals, near, grad):
-    """Eq 29 with exact pressure points: ``grad_i += d/n0 [(a_i + P~_i) G + rho M g]``."""
+def add_wall_gradient_kernel(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, boxes, dens_only, prm, vals, near,
+                             grad):
+    """Eq 29 with exact pressure points: ``grad_i += d/n0 [(a_i + P~_i) G + rho M g]``. Where the
+    hydrostatic extrapolation would give some pressure point within reach a negative pressure (near
+    the free surface, beside a wall), the sum runs explicitly over the points, each pressure
+    clipped at 0 as the multi-layer wall clips its own."""
     d = x.shape[1]
     rho = prm[P_RHO]
     re = prm[P_REG]
     re2 = re * re
     floor = prm[P_FLOOR]
     coef = prm[P_GRADCOEF]
+    l0 = prm[P_L0]
     for i in prange(nf):
         if kind[i] != FLUID or near[i] == 0:
             continue
@@ -199,14 +236,45 @@ def add_wall_gradient_kernel(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, 
             a = -pmin[i]
         else:
             a = p[i] - 2.0 * pmin[i]
-        base = a + p_wall
-        for k in range(d):
-            mg = 0.0
-            for l in range(d):
-                lo = min(k, l)
-                hi = max(k, l)
-                mg += vals[i, COMP_G + d + lo * d - (lo * (lo - 1)) // 2 + (hi - lo)] * g[l]
-            grad[i, k] += coef * (base * vals[i, COMP_G + k] + rho * mg)
+        if _lowest_point_pressure(x, i, boxes, dens_only, g, rho, p_wall, re, l0) >= 0.0:
+            base = a + p_wall
+            for k in range(d):
+                mg = 0.0
+                for l in range(d):
+                    lo = min(k, l)
+                    hi = max(k, l)
+                    mg += vals[i, COMP_G + d + lo * d - (lo * (lo - 1)) // 2 + (hi - lo)] * g[l]
+                grad[i, k] += coef * (base * vals[i, COMP_G + k] + rho * mg)
+        else:
+            acc = np.zeros(d)
+            rel = np.zeros(3)
+            for b in range(boxes.shape[0]):
+                if dens_only[b]:
+                    continue
+                m0 = np.zeros(3, np.int64)
+                m1 = np.zeros(3, np.int64)
+                for k in range(d):
+                    m0[k], m1[k] = _box_range(x, i, boxes, b, k, re, l0)
+                if d == 2:
+                    m0[2] = 0
+                    m1[2] = 0
+                for ma in range(m0[0], m1[0] + 1):
+                    for mb in range(m0[1], m1[1] + 1):
+                        for mc in range(m0[2], m1[2] + 1):
+                            mm = (ma, mb, mc)
+                            r2 = 0.0
+                            h = 0.0
+                            for k in range(d):
+                                rel[k] = boxes[b, 0, k] + (mm[k] + 0.5) * l0 - x[i, k]
+                                r2 += rel[k] * rel[k]
+                                h += g[k] * rel[k]
+                            if r2 < re2 and r2 > 0.0:
+                                pv = max(p_wall + rho * h, 0.0)
+                                f = (a + pv) * (re / math.sqrt(r2) - 1.0) / r2
+                                for k in range(d):
+                                    acc[k] += f * rel[k]
+            for k in range(d):
+                grad[i, k] += coef * acc[k]
 
 
 @njit(parallel=True, cache=True)
@@ -262,7 +330,8 @@ def wall_density(x, kind, nf, wt, n_star):
 @njit(cache=True)
 def add_wall_gradient(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, wt, grad):
     """Hook of ``stepper.correct`` after the pressure gradient: the pressure points (eq 27-29)."""
-    add_wall_gradient_kernel(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, wt.prm, wt.vals, wt.near, grad)
+    add_wall_gradient_kernel(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, wt.boxes, wt.dens_only, wt.prm, wt.vals,
+                             wt.near, grad)
 
 
 @njit(cache=True)
