@@ -149,16 +149,16 @@ def _axis_index(yk, tab):
 
 
 @njit(inline="always", cache=True)
-def orthant_add(y, table, tab, sign, c0, c1, out):
-    """``out[c0:c1] += sign * O(y)`` by multilinear interpolation; y in l0 units, ``[d]``.
-    (Single exit: early returns inside inlined functions misbehave in numba prange bodies.)"""
-    d = y.shape[0]
+def orthant_add(d, ya, yb, yc, table, tab, sign, c0, c1, out):
+    """``out[c0:c1] += sign * O(y)`` by multilinear interpolation; ``y = (ya, yb[, yc])`` in l0
+    units. (Scalars, no allocation; single exit: early returns inside inlined functions misbehave
+    in numba prange bodies.)"""
     n = int(tab[TAB_N])
-    i0, f0 = _axis_index(y[0], tab)
-    i1, f1 = _axis_index(y[1], tab)
+    i0, f0 = _axis_index(ya, tab)
+    i1, f1 = _axis_index(yb, tab)
     i2, f2 = 0, 0.0
     if d == 3:
-        i2, f2 = _axis_index(y[2], tab)
+        i2, f2 = _axis_index(yc, tab)
     if i0 >= 0 and i1 >= 0 and i2 >= 0:
         if d == 2:
             base = i0 * n + i1
@@ -184,9 +184,9 @@ def orthant_add(y, table, tab, sign, c0, c1, out):
 
 
 @njit(inline="always", cache=True)
-def box_sums(x, i, boxes, dens_only, table, tab, l0, c0, c1, y, out):
+def box_sums(x, i, boxes, dens_only, table, tab, l0, c0, c1, out):
     """Add the tabulated sums over every virtual box near ``x[i]`` to ``out[c0:c1]`` (l0 = 1
-    units; the caller scales). ``y`` is a ``[d]`` work array. Returns True when a box is in reach."""
+    units; the caller scales). Returns True when a box is in reach."""
     d = x.shape[1]
     reach = tab[TAB_REMAX] * l0
     hit = False
@@ -195,25 +195,17 @@ def box_sums(x, i, boxes, dens_only, table, tab, l0, c0, c1, y, out):
         for k in range(d):
             if x[i, k] < boxes[b, 0, k] - reach or x[i, k] > boxes[b, 1, k] + reach:
                 far = True
-                break
-        if far:
+        if far or (dens_only[b] and c0 > COMP_DENSITY):
             continue
         hit = True
-        e0 = c0
-        e1 = c1
-        if dens_only[b]:
-            if c0 > COMP_DENSITY:
-                continue
-            e1 = COMP_DENSITY + 1
+        e1 = COMP_DENSITY + 1 if dens_only[b] else c1
         for s in range(1 << d):
-            sign = 1.0
-            for k in range(d):
-                if (s >> k) & 1:
-                    y[k] = (x[i, k] - boxes[b, 1, k]) / l0
-                    sign = -sign
-                else:
-                    y[k] = (x[i, k] - boxes[b, 0, k]) / l0
-            orthant_add(y, table, tab, sign, e0, e1, out)
+            ya = (x[i, 0] - boxes[b, s & 1, 0]) / l0
+            yb = (x[i, 1] - boxes[b, (s >> 1) & 1, 1]) / l0
+            yc = (x[i, d - 1] - boxes[b, (s >> 2) & 1, d - 1]) / l0
+            par = (s & 1) + ((s >> 1) & 1) + (((s >> 2) & 1) if d == 3 else 0)
+            sign = -1.0 if par & 1 else 1.0
+            orthant_add(d, ya, yb, yc, table, tab, sign, c0, e1, out)
     return hit
 
 

@@ -113,7 +113,7 @@ def _poly_density(x, i, planes, edges, counts, prm, poly_exp, poly_coef):
 
 @njit(inline="always", cache=True)
 def _particle_sums(x, i, boxes, dens_only, table, tab, planes, edges, counts, prm, poly_exp, poly_coef,
-                   c0, c1, y, vals, near):
+                   c0, c1, vals, near):
     """``vals[i, c0:c1]`` = the removed layers' sums at ``x[i]`` (physical units), ``near[i]`` = 1
     when any virtual box is within reach."""
     d = x.shape[1]
@@ -121,7 +121,7 @@ def _particle_sums(x, i, boxes, dens_only, table, tab, planes, edges, counts, pr
     for c in range(c0, c1):
         vals[i, c] = 0.0
     near[i] = 0
-    if box_sums(x, i, boxes, dens_only, table, tab, l0, c0, c1, y, vals[i]):
+    if box_sums(x, i, boxes, dens_only, table, tab, l0, c0, c1, vals[i]):
         near[i] = 1
     if c0 <= COMP_LAPLACIAN and COMP_LAPLACIAN < c1:
         vals[i, COMP_LAPLACIAN] *= prm[P_LAPSCALE]
@@ -141,9 +141,8 @@ def wall_laplacian_kernel(x, u, kind, nf, boxes, dens_only, table, tab, planes, 
     for i in prange(nf):
         if kind[i] != FLUID:
             continue
-        y = np.empty(d)
         _particle_sums(x, i, boxes, dens_only, table, tab, planes, edges, counts, prm, poly_exp, poly_coef,
-                       COMP_LAPLACIAN, COMP_LAPLACIAN + 1, y, vals, near)
+                       COMP_LAPLACIAN, COMP_LAPLACIAN + 1, vals, near)
         if near[i] != 0:
             z = vals[i, COMP_LAPLACIAN]
             for k in range(d):
@@ -158,9 +157,8 @@ def wall_density_kernel(x, kind, nf, boxes, dens_only, table, tab, planes, edges
     for i in prange(nf):
         if kind[i] != FLUID:
             continue
-        y = np.empty(d)
         _particle_sums(x, i, boxes, dens_only, table, tab, planes, edges, counts, prm, poly_exp, poly_coef,
-                       0, vals.shape[1], y, vals, near)
+                       0, vals.shape[1], vals, near)
         n_star[i] += vals[i, COMP_DENSITY]
 
 
