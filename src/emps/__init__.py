@@ -9,6 +9,6 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 __version__ = "0.1.0"
 
 from .config import CaseError, load_case  # noqa: E402
-from .simulation import RunResult, Simulation, read_probes, run  # noqa: E402
+from .simulation import RunResult, Simulation, read_probes, resume, run  # noqa: E402
 
-__all__ = ["CaseError", "RunResult", "Simulation", "load_case", "read_probes", "run", "__version__"]
+__all__ = ["CaseError", "RunResult", "Simulation", "load_case", "read_probes", "resume", "run", "__version__"]

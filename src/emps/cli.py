@@ -1,7 +1,8 @@
 """Command line: ``emps run``, ``emps cases``.
 
-Exit codes: 0 success, 1 the run went unstable or failed, 2 bad input (one line on stderr naming
-the key and what is wrong), 130 interrupted.
+Exit codes: 0 success, 1 the run went unstable or failed (an output could not be written), 2 bad
+input (one line on stderr naming the key and what is wrong), 130 interrupted by Ctrl-C (SIGINT),
+143 by SIGTERM (both after a checkpoint: ``emps run --resume DIR`` continues).
 """
 
 from __future__ import annotations
@@ -22,11 +23,14 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="emps", description="Explicit MPS solver for free-surface flow")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("run", help="run a case")
-    r.add_argument("case", help="built-in case name or path to a .toml case file")
+    r.add_argument("case", nargs="?", help="built-in case name or path to a .toml case file "
+                   "(with --resume: optional, and it must be the case of the run)")
     r.add_argument("--out", help="output folder (default runs/<case>)")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case key by its dotted name, e.g. --set time.end=0.5")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint "
+                   "(--set may change only time.end, time.max_steps, checkpoint.* and limits.*)")
     sub.add_parser("cases", help="list the built-in cases")
     return p
 
@@ -41,33 +45,49 @@ def cmd_cases(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from pathlib import Path
+
+    from .checkpoint import CheckpointError
     from .config import load_case
     from .simulation import Simulation
 
-    case = load_case(args.case, args.overrides)
-    sim = Simulation(case)
+    if args.resume is not None:
+        if args.out is not None:
+            raise CaseError("--out: not with --resume (the run continues in its own folder)")
+        try:
+            sim = Simulation.from_checkpoint(args.resume, args.case, args.overrides)
+        except CheckpointError as e:
+            raise CaseError(f"--resume '{args.resume}': {e}") from None
+        out = Path(args.resume)
+    else:
+        if args.case is None:
+            raise CaseError("run: a case is needed (a built-in name or a .toml file), or --resume DIR")
+        case = load_case(args.case, args.overrides)
+        out = Path(args.out) if args.out is not None else Path("runs") / case.case.name
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise CaseError(f"--out '{out}': cannot create the folder: {e.strerror}") from None
+        sim = Simulation(case)
     try:
-        out = args.out
-        if out is not None:
-            from pathlib import Path
-
-            Path(out).mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise CaseError(f"--out '{args.out}': cannot create the folder: {e.strerror}") from None
-    res = sim.run(args.out, progress=not args.quiet)
+        res = sim.run(out, progress=not args.quiet)
+    except CheckpointError as e:
+        raise CaseError(f"--resume '{args.resume}': {e}") from None
     s = res.summary
     if res.status == "unstable":
         sys.stderr.write(f"emps: run unstable: {s['message']}\nemps: outputs kept in {res.out}\n")
-        return 1
-    if res.status == "interrupted":
+    elif res.status == "failed":
+        sys.stderr.write(f"emps: run failed: {s['message']}\nemps: outputs kept in {res.out}\n")
+    elif res.status == "interrupted":
         sys.stderr.write(f"emps: {s['message']}; outputs kept in {res.out}\n")
-        return 130
-    if not args.quiet:
+    elif not args.quiet:
         print(f"{s['case']}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
               f"{s['n_fluid']} fluid + {s['n_wall']} wall + {s['n_dummy']} dummy particles, "
               f"loop {s['wall_time_s']:.2f} s, compile {s['compile_time_s']:.2f} s, "
               f"{s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s, {s['n_out']} out -> {res.out}")
-    return 0
+        if s["message"]:
+            print(f"emps: {s['message']}")
+    return res.exit_code
 
 
 def main(argv=None) -> int:
@@ -80,6 +100,13 @@ def main(argv=None) -> int:
     except CaseError as e:
         sys.stderr.write(f"emps: error: {e}\n")
         return 2
+    except KeyboardInterrupt:  # before the run's own handler was in place (or a second Ctrl-C)
+        sys.stderr.write("emps: interrupted\n")
+        return 130
+    except MemoryError:
+        sys.stderr.write("emps: error: out of memory (the estimate before the run was too low; "
+                         "set limits.max_memory_gb lower or use a coarser resolution.l0)\n")
+        return 1
 
 
 if __name__ == "__main__":

@@ -28,13 +28,21 @@ NonNeg = Annotated[float, Field(ge=0)]
 
 
 class Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # inf and nan are never a valid physical input (TOML allows them; they would run forever or blow up)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class CaseInfo(Section):
-    name: str = "case"
+    name: str = "case"  #: also the default output folder name, so no path separators
     description: str = ""
     dim: Literal[2, 3] = 2
+
+    @field_validator("name")
+    @classmethod
+    def _folder_name(cls, v):
+        if not v or len(v) > 100 or v in (".", "..") or any(c in v for c in "/\\") or not v.isprintable():
+            raise ValueError("must be 1 to 100 printable characters, without '/' or '\\', usable as a folder name")
+        return v
 
 
 class TimeCfg(Section):
@@ -43,6 +51,7 @@ class TimeCfg(Section):
     viscous_number: Annotated[float, Field(gt=0, le=0.5)] = 0.125  #: dt <= k l0^2 / nu
     fixed_step: Positive | None = None  #: s; when set, dt is fixed (and must satisfy the limits)
     max_step: Positive | None = None  #: s, upper bound of the adaptive step
+    max_steps: Annotated[int, Field(ge=0)] = 0  #: stop after this many steps in all (0: no limit)
 
 
 class FluidCfg(Section):
@@ -159,6 +168,16 @@ class StabilityCfg(Section):
     max_out_fraction: Annotated[float, Field(ge=0, le=1)] = 0.05
 
 
+class CheckpointCfg(Section):
+    every_steps: Annotated[int, Field(ge=0)] = 0  #: write a checkpoint every N steps (0: off)
+    every_seconds: NonNeg = 120.0  #: and every M seconds of wall time (0: off)
+    keep: Annotated[int, Field(ge=1, le=100)] = 2  #: checkpoints kept (the newest ones)
+
+
+class LimitsCfg(Section):
+    max_memory_gb: Positive | None = None  #: GB (1e9 bytes) a run may use; default: the machine's available memory
+
+
 class Case(Section):
     case: CaseInfo = CaseInfo()
     time: TimeCfg = TimeCfg()
@@ -175,6 +194,8 @@ class Case(Section):
     probes: list[Probe] = []
     output: OutputCfg = OutputCfg()
     stability: StabilityCfg = StabilityCfg()
+    checkpoint: CheckpointCfg = CheckpointCfg()
+    limits: LimitsCfg = LimitsCfg()
 
     @model_validator(mode="after")
     def _consistent(self):

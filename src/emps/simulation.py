@@ -8,25 +8,18 @@
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numba
 import numpy as np
 
-from . import __version__
-from .config import Case, resolved
+from .config import Case
 from .geometry import domain_bounds, fluid_particles
-from .io.files import CsvWriter, write_json
-from .io.snapshots import write_snapshot
-from .io.vtu import PvdWriter
 from .kernel import LatticeConstants
 from .neighbours import NeighbourList, build_verlet, max_displacement
 from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS, LAP_STANDARD
-from .particles import FLUID, OUT, Particles
+from .particles import FLUID, Particles
 from .pressure import make_pressure_model
 from .probes import ProbeSet
 from .stepper import TimeStep, correct, mark_out, predict
@@ -47,11 +40,28 @@ class RunResult:
     def status(self) -> str:
         return self.summary["status"]
 
+    @property
+    def exit_code(self) -> int:
+        """The CLI's exit code for this run: 0 completed, 1 unstable or failed, 130/143 interrupted."""
+        from .interrupt import EXIT_CODES
+
+        status = self.summary["status"]
+        if status == "completed":
+            return 0
+        if status == "interrupted":
+            import signal
+
+            return EXIT_CODES.get(getattr(signal, self.summary.get("signal") or "SIGINT"), 130)
+        return 1
+
 
 class Simulation:
     """Particles, operators and models of one case, ready to run."""
 
     def __init__(self, case: Case):
+        from .resources import check_memory
+
+        check_memory(case)  # refuse a case too big for the machine before any array exists
         self.case = case
         d = case.case.dim
         l0 = case.resolution.l0
@@ -147,126 +157,62 @@ class Simulation:
                               f"{self.case.stability.max_out_fraction:.0%}); last: {self._describe_particle(int(gone[-1]), 'left the domain')}")
 
     def _describe_particle(self, i: int, what: str) -> str:
+        """One line on fluid particle ``i``: step, time, place, what went wrong, its neighbourhood
+        (particles of each kind within re_n, the nearest one) and its pressure and number density."""
+        from .particles import KIND_NAMES, OUT
+
         p = self.particles
         x = p.x[i]
-        r = np.sqrt(((p.x - x) ** 2).sum(axis=1)) if np.all(np.isfinite(x)) else np.full(p.n_total, np.nan)
-        near = np.count_nonzero(r < self.re_n) - 1
-        nearest = np.nanmin(np.where(np.arange(p.n_total) == i, np.inf, r)) if near >= 0 else float("nan")
         pos = ", ".join(f"{v:.4g}" for v in x)
-        return (f"step {self.steps} (t = {self.t:.5g} s): fluid particle {i} at ({pos}) m: {what}; "
-                f"{near} particles within re, nearest at {nearest:.3g} m, pressure {p.pressure[i]:.4g} Pa, "
-                f"number density {p.number_density[i]:.4g} (n0 = {self.c_n.n0:.4g})")
+        head = f"step {self.steps} (t = {self.t:.5g} s): fluid particle {i} at ({pos}) m: {what}; "
+        tail = (f"pressure {p.pressure[i]:.4g} Pa, number density {p.number_density[i]:.4g} "
+                f"(n0 = {self.c_n.n0:.4g})")
+        if not np.all(np.isfinite(x)):
+            return head + "position not finite, no neighbourhood; " + tail
+        r = np.sqrt(((p.x - x) ** 2).sum(axis=1))
+        r[i] = np.inf
+        r[p.kind == OUT] = np.inf
+        r[~np.isfinite(r)] = np.inf
+        within = np.nonzero(r < self.re_n)[0]
+        kinds = np.bincount(p.kind[within], minlength=4)
+        counts = ", ".join(f"{kinds[k]} {KIND_NAMES[k]}" for k in range(3) if kinds[k])
+        j = int(np.argmin(r))
+        if math.isfinite(r[j]):
+            sj = float(np.sqrt((p.u[j] ** 2).sum()))
+            near = (f"nearest: {KIND_NAMES[int(p.kind[j])]} particle {j} at {r[j]:.3g} m "
+                    f"({r[j] / self.l0:.2f} l0) moving at {sj:.3g} m/s")
+        else:
+            near = "no other particle"
+        return head + f"{len(within)} particles within re ({counts or 'none'}), {near}; " + tail
 
     # -- the run ----------------------------------------------------------------------------
+    @classmethod
+    def from_checkpoint(cls, folder: str | Path, case=None, overrides=None) -> "Simulation":
+        """A simulation that continues the run in ``folder`` from its newest checkpoint when run
+        (in the same folder). ``case`` and ``overrides`` may change only the keys listed in
+        ``checkpoint.RESUME_MAY_CHANGE`` (the end time, the checkpoint policy, the memory limit)."""
+        from . import checkpoint
+
+        ck = checkpoint.latest(folder)
+        sim = cls(checkpoint.resume_case(ck, case, overrides))
+        sim._resume = ck
+        sim._resume_folder = Path(folder)
+        return sim
+
     def run(self, out: str | Path | None = None, progress: bool = True) -> RunResult:
-        case = self.case
-        out = Path(out) if out is not None else Path("runs") / case.case.name
+        """Run to ``time.end`` (or ``time.max_steps``), writing outputs and checkpoints in ``out``
+        (default ``runs/<case name>``, or the resumed run's folder); see ``runloop``.
+
+        The summary's status is ``completed``, ``unstable`` (NaN, runaway speed, too many particles
+        out), ``interrupted`` (SIGINT/SIGTERM: the step is finished and checkpointed) or ``failed``
+        (an output could not be written, e.g. a full disk)."""
+        from .runloop import RunLoop
+
+        if out is None:
+            out = getattr(self, "_resume_folder", None) or Path("runs") / self.case.case.name
+        out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        oc = case.output
-        p = self.particles
-        probe_csv = CsvWriter(out / "probes.csv", ["t"] + self.probes.names)
-        pvd = PvdWriter(out) if oc.vtu else None
-        (out / "snapshots").mkdir(exist_ok=True)
-        fluid_top = p.x[: p.n_fluid, -1].max() + 0.5 * self.l0
-        pmax = case.fluid.density * float(np.linalg.norm(self.g)) * fluid_top
-        rows: list[list[float]] = []
-        events = {"probe": oc.probe_interval, "vtu": oc.vtu_interval if oc.vtu else math.inf,
-                  "snapshot": oc.snapshot_interval if oc.snapshots else math.inf}
-        count = {k: 0 for k in events}
-        t_end = case.time.end
-        compile_s = self.compile()
-        output_s = 0.0
-
-        def emit(kinds):
-            nonlocal output_s
-            t0 = time.perf_counter()
-            if "probe" in kinds:
-                row = [self.t] + self.probes.sample(p)
-                rows.append(row)
-                probe_csv.row(row)
-            if "vtu" in kinds and pvd is not None:
-                act = p.kind != OUT
-                pvd.write(self.t, p.x[act], {"velocity": p.u[act], "pressure": p.pressure[act],
-                                             "number_density": p.number_density[act], "kind": p.kind[act]})
-            if "snapshot" in kinds:
-                write_snapshot(out / "snapshots" / f"snapshot_{count['snapshot']:04d}.png", p, self.t, self.l0, pmax,
-                               case.case.name)
-            output_s += time.perf_counter() - t0
-
-        self.neighbours.build(p.x, p.kind)
-        p.number_density[: p.n_fluid] = self._initial_density()
-        emit(list(events))
-        for k in events:
-            count[k] = 1
-        bar = None
-        if progress and sys.stderr.isatty():
-            from tqdm import tqdm
-
-            bar = tqdm(total=round(t_end, 9), unit="s", desc=case.case.name, file=sys.stderr,
-                       bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.3f}/{total:.3f} s [{elapsed}<{remaining}{postfix}]")
-        status, message = "completed", ""
-        dt_min, dt_max = math.inf, 0.0
-        t_loop0 = time.perf_counter()
-        last_bar = self.t
-        try:
-            while self.t < t_end * (1 - 1e-12):
-                dt = self.timestep(self.umax)
-                nxt = min([count[k] * events[k] for k in events] + [t_end])
-                clamped = self.t + dt >= nxt * (1 - 1e-12)
-                if clamped:
-                    dt = nxt - self.t
-                self.step(dt)
-                dt_min, dt_max = min(dt_min, dt), max(dt_max, dt)
-                if clamped:
-                    self.t = nxt
-                self.check()
-                due = [k for k in events if self.t >= count[k] * events[k] * (1 - 1e-12)]
-                if due:
-                    emit(due)
-                    for k in due:
-                        count[k] = int(math.floor(self.t / events[k] * (1 + 1e-12))) + 1
-                    if bar is not None:
-                        bar.update(self.t - last_bar)
-                        last_bar = self.t
-                        el = time.perf_counter() - t_loop0
-                        bar.set_postfix_str(f"{self.steps / max(el, 1e-9):.0f} steps/s")
-        except RunUnstable as e:
-            status, message = "unstable", str(e)
-            emit(["probe", "vtu", "snapshot"])
-        except KeyboardInterrupt:
-            status, message = "interrupted", f"interrupted at step {self.steps} (t = {self.t:.5g} s)"
-        finally:
-            loop_s = time.perf_counter() - t_loop0 - output_s
-            probe_csv.close()
-            if bar is not None:
-                bar.close()
-        if status == "completed" and oc.vtu and count["vtu"] * events["vtu"] > t_end + 1e-9 and pvd.entries[-1][0] < self.t - 1e-12:
-            emit(["vtu"])
-        n_part = p.n_total - p.n_out
-        summary = {
-            "case": case.case.name, "dim": case.case.dim, "status": status, "message": message,
-            "n_fluid": p.n_fluid, "n_wall": p.n_wall, "n_dummy": p.n_dummy, "n_out": p.n_out,
-            "steps": self.steps, "t_end": self.t, "wall_time_s": loop_s, "compile_time_s": compile_s,
-            "output_time_s": output_s,
-            "particle_steps_per_s": n_part * self.steps / loop_s if loop_s > 0 else 0.0,
-            "dt_min_s": dt_min if self.steps else None, "dt_max_s": dt_max if self.steps else None,
-            "threads": numba.get_num_threads(), "emps_version": __version__, "numba_version": numba.__version__,
-            "derived": {
-                "l0_m": self.l0, "sound_speed_m_s": self.sound_speed,
-                "n0_density": self.c_n.n0, "n0_gradient": self.c_g.n0, "n0_laplacian": self.c_l.n0,
-                "lambda0_m2": self.c_l.lambda0 * self.l0**2,
-                "pressure": self.pressure_model.describe(), "wall": self.wall.describe(),
-                "neighbour_builds": self.neighbours.builds, "neighbour_early_builds": self.neighbours.early_builds,
-                "max_velocity_bound_m_s": self.max_velocity,
-            },
-            "particles_out": self.out_log,
-            "parameters": resolved(case),
-        }
-        write_json(out / "summary.json", summary)
-        probes = {"t": np.array([r[0] for r in rows])}
-        for k, name in enumerate(self.probes.names):
-            probes[name] = np.array([r[k + 1] for r in rows])
-        return RunResult(summary, probes, out)
+        return RunLoop(self, out, progress).run()
 
     def _initial_density(self) -> np.ndarray:
         from .operators import number_density
@@ -286,6 +232,11 @@ def run(case, out=None, overrides=None, progress: bool = False) -> RunResult:
     elif overrides:
         raise ValueError("overrides need a case name or path, not a loaded Case")
     return Simulation(case).run(out, progress=progress)
+
+
+def resume(folder, overrides=None, progress: bool = False, case=None) -> RunResult:
+    """Continue the run in ``folder`` from its newest checkpoint; see ``Simulation.from_checkpoint``."""
+    return Simulation.from_checkpoint(folder, case, overrides).run(folder, progress=progress)
 
 
 def read_probes(path: str | Path) -> dict[str, np.ndarray]:

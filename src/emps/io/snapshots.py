@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..particles import DUMMY, FLUID, WALL  # noqa: E402
+from .files import atomic_write  # noqa: E402
 
 
 def write_snapshot(path: Path, particles, t: float, l0: float, pmax: float | None = None, title: str = "") -> None:
@@ -40,5 +42,9 @@ def write_snapshot(path: Path, particles, t: float, l0: float, pmax: float | Non
     ax.set_ylabel("z (m)" if d == 3 else "y (m)")
     ax.set_title(f"{title}  t = {t:.3f} s".strip())
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format="png")
+    finally:
+        plt.close(fig)
+    atomic_write(path, buf.getvalue())  # a picture is complete or absent

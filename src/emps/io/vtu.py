@@ -82,6 +82,23 @@ class PvdWriter:
         fname = f"vtu/{self.name}_{len(self.entries):05d}.vtu"
         write_vtu(self.folder / fname, x, fields)
         self.entries.append((t, fname))
+        try:
+            self.write_index()
+        except BaseException:  # the collection lists only what it had (the VTU stays, unlisted)
+            self.entries.pop()
+            raise
+
+    def restore(self, times: list[float]) -> None:
+        """Continue a collection (a resumed run): entries ``0..len(times)-1`` are kept, later VTU
+        files (written after the checkpoint) are removed, and the ``.pvd`` is rewritten."""
+        self.entries = [(float(t), f"vtu/{self.name}_{k:05d}.vtu") for k, t in enumerate(times)]
+        for f in (self.folder / "vtu").glob(f"{self.name}_*.vtu"):
+            stem = f.stem[len(self.name) + 1:]
+            if not stem.isdigit() or int(stem) >= len(self.entries):
+                f.unlink()
+        self.write_index()
+
+    def write_index(self) -> None:
         body = "".join(f'<DataSet timestep="{tt:.9g}" part="0" file="{f}"/>\n' for tt, f in self.entries)
         atomic_write(self.folder / f"{self.name}.pvd",
                      f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n<Collection>\n{body}</Collection>\n</VTKFile>\n')

@@ -1,0 +1,311 @@
+"""The time loop of a run, with its outputs, checkpoints and ways to end.
+
+``Simulation.run`` hands over to ``RunLoop``: it compiles the kernels, starts the run (or restores
+it from a checkpoint), steps to ``time.end`` (or ``time.max_steps``), writes the outputs as their
+times come and a checkpoint by the case's ``[checkpoint]`` policy, and ends in one of four ways,
+always with a last checkpoint and ``summary.json``:
+
+- ``completed``: the end time (or step count) was reached;
+- ``unstable``: NaN, a runaway speed or too many particles out (``Simulation.check``); the last
+  probe row, VTU and picture are written first, so the state that blew up can be looked at;
+- ``interrupted``: SIGINT or SIGTERM (``interrupt.StopRequest``); the step in progress is finished;
+- ``failed``: an output could not be written (a full disk); nothing half-written is left (every
+  file is atomic or cut back to its last whole row) and a failed output is written again on resume.
+
+Outputs are events at multiples of their interval; ``counts[kind]`` is the index of the next one,
+advanced right after each output is written, so an output that failed is still due when the run
+is resumed and is written then, from the same state.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numba
+import numpy as np
+
+from . import __version__, checkpoint
+from .config import resolved
+from .interrupt import StopRequest
+from .io.files import CsvWriter, LineWriter, write_json
+from .io.snapshots import write_snapshot
+from .io.vtu import PvdWriter
+from .particles import OUT
+
+if TYPE_CHECKING:
+    from .simulation import RunResult
+
+
+class OutputFailed(RuntimeError):
+    """An output file could not be written (a full disk, say); the message names the file."""
+
+
+def _guarded(what: str, fn, *args):
+    try:
+        return fn(*args)
+    except OSError as e:
+        raise OutputFailed(f"writing {what} failed: {e.strerror or e}") from e
+
+
+class RunLoop:
+    def __init__(self, sim, out: Path, progress: bool):
+        self.sim = sim
+        self.out = Path(out)
+        self.progress = progress
+        case = sim.case
+        oc = case.output
+        self.events = {"probe": oc.probe_interval}
+        if oc.vtu:
+            self.events["vtu"] = oc.vtu_interval
+        if oc.snapshots:
+            self.events["snapshot"] = oc.snapshot_interval
+        self.t_end, self.max_steps = case.time.end, case.time.max_steps
+        p = sim.particles
+        fluid_top = p.x[: p.n_fluid, -1].max() + 0.5 * sim.l0 if p.n_fluid else sim.l0
+        self.pmax = case.fluid.density * float(np.linalg.norm(sim.g)) * fluid_top
+        self.writers: list = []
+        self.pvd = None
+        self.run_log = None
+        self.stop = StopRequest()
+        self.loop: checkpoint.LoopState | None = None
+        self.policy = checkpoint.Policy(case.checkpoint, time.monotonic)
+
+    # -- starting ---------------------------------------------------------------------------
+    def _start(self, resume) -> None:
+        sim, p, out = self.sim, self.sim.particles, self.out
+        compile_s = sim.compile()
+        if resume is None:
+            checkpoint.clear(out)
+            sim.neighbours.build(p.x, p.kind)
+            p.number_density[: p.n_fluid] = sim._initial_density()
+            self.loop = checkpoint.LoopState(counts={k: 0 for k in self.events})
+        else:
+            self.loop = checkpoint.restore(sim, resume)
+        self.loop.compile_s += compile_s
+        sim.loop = self.loop
+
+    def _open_outputs(self, resume) -> None:
+        """Start the output files, or rewrite them to what the checkpoint knows (a resumed run)."""
+        sim, p, out, loop = self.sim, self.sim.particles, self.out, self.loop
+        axes = ["x", "y", "z"][: p.dim]
+        self.run_log = _guarded("run.log", LineWriter, out / "run.log", "", resume is not None)
+        self.writers.append(self.run_log)
+        self.probe_csv = _guarded("probes.csv", CsvWriter, out / "probes.csv", ["t"] + sim.probes.names, loop.rows)
+        self.writers.append(self.probe_csv)
+        rows = [[e["step"], e["t"], e["particle"]] + e["position"] for e in sim.out_log]
+        self.out_csv = _guarded("particles_out.csv", CsvWriter, out / "particles_out.csv",
+                                ["step", "t", "particle"] + axes, rows)
+        self.writers.append(self.out_csv)
+        if "vtu" in self.events:
+            self.pvd = _guarded("particles.pvd", PvdWriter, out)
+            _guarded("particles.pvd", self.pvd.restore, loop.pvd_times)
+        snaps = out / "snapshots"
+        if "snapshot" in self.events:
+            _guarded("snapshots/", snaps.mkdir, 0o777, False, True)
+        for f in snaps.glob("snapshot_*.png") if snaps.is_dir() else []:  # after the checkpoint, or older runs
+            if not f.stem[9:].isdigit() or int(f.stem[9:]) >= loop.counts.get("snapshot", 0):
+                f.unlink()
+        self.log(f"resumed from {resume.path.name}" if resume is not None else
+                 f"started: {p.n_fluid} fluid, {p.n_wall} wall, {p.n_dummy} dummy particles")
+
+    # -- outputs ----------------------------------------------------------------------------
+    def log(self, msg: str) -> None:
+        sim = self.sim
+        _guarded("run.log", self.run_log.line,
+                 f"{time.strftime('%Y-%m-%dT%H:%M:%S')} step {sim.steps} t={sim.t:.9g}: {msg}")
+
+    def due(self) -> list[str]:
+        t, c = self.sim.t, self.loop.counts
+        return [k for k, iv in self.events.items() if t >= c[k] * iv * (1 - 1e-12)]
+
+    def emit(self, kinds, advance: bool = True) -> None:
+        sim, p, loop = self.sim, self.sim.particles, self.loop
+        t0 = time.perf_counter()
+        try:
+            for k in kinds:
+                if k == "probe":
+                    row = [sim.t] + sim.probes.sample(p)
+                    _guarded("probes.csv", self.probe_csv.row, row)
+                    loop.rows.append(row)
+                elif k == "vtu":
+                    act = p.kind != OUT
+                    _guarded(f"vtu/particles_{len(self.pvd.entries):05d}.vtu", self.pvd.write, sim.t, p.x[act],
+                             {"velocity": p.u[act], "pressure": p.pressure[act],
+                              "number_density": p.number_density[act], "kind": p.kind[act]})
+                    loop.pvd_times.append(sim.t)
+                elif k == "snapshot":
+                    name = f"snapshots/snapshot_{loop.counts['snapshot']:04d}.png"
+                    _guarded(name, write_snapshot, self.out / name, p, sim.t, sim.l0, self.pmax, sim.case.case.name)
+                if advance:
+                    loop.counts[k] = int(math.floor(sim.t / self.events[k] * (1 + 1e-12))) + 1
+        finally:
+            loop.output_s += time.perf_counter() - t0
+
+    def log_out(self) -> None:
+        """Particles that left the domain since the last call: to particles_out.csv and run.log."""
+        sim, loop = self.sim, self.loop
+        for e in sim.out_log[loop.out_logged:]:
+            _guarded("particles_out.csv", self.out_csv.row, [e["step"], e["t"], e["particle"]] + e["position"])
+            self.log(f"fluid particle {e['particle']} left the domain at t = {e['t']:.6g} s, "
+                     f"({', '.join(f'{v:.4g}' for v in e['position'])}) m")
+            loop.out_logged += 1
+
+    def save_checkpoint(self) -> Path:
+        t0 = time.perf_counter()
+        try:
+            path = _guarded("a checkpoint", checkpoint.save, self.out, self.sim, self.loop, self.sim.case.checkpoint.keep)
+        finally:
+            self.loop.checkpoint_s += time.perf_counter() - t0
+        self.policy.done()
+        return path
+
+    # -- the loop ---------------------------------------------------------------------------
+    def _running(self) -> bool:
+        sim = self.sim
+        return sim.t < self.t_end * (1 - 1e-12) and not (self.max_steps and sim.steps >= self.max_steps)
+
+    def _steps(self, bar) -> None:
+        sim, loop, events = self.sim, self.loop, self.events
+        self.emit(self.due())  # the outputs at t = 0, or those a failed write left pending
+        steps0, t_bar, c0 = sim.steps, sim.t, time.perf_counter()
+        while self._running() and self.stop.signum is None:
+            dt = sim.timestep(sim.umax)
+            nxt = min([loop.counts[k] * events[k] for k in events] + [self.t_end])
+            clamped = sim.t + dt >= nxt * (1 - 1e-12)
+            if clamped:
+                dt = nxt - sim.t
+            sim.step(dt)
+            loop.dt_min, loop.dt_max = min(loop.dt_min, dt), max(loop.dt_max, dt)
+            if clamped:
+                sim.t = nxt
+            try:
+                sim.check()
+            finally:
+                self.log_out()
+            ready = self.due()
+            if ready:
+                self.emit(ready)
+                if bar is not None:
+                    bar.update(sim.t - t_bar)
+                    t_bar = sim.t
+                    bar.set_postfix_str(f"{(sim.steps - steps0) / max(time.perf_counter() - c0, 1e-9):.0f} steps/s")
+            if self.policy.due(sim.steps):
+                self.save_checkpoint()
+
+    def run(self) -> RunResult:
+        from .simulation import RunUnstable
+
+        sim, case, out = self.sim, self.sim.case, self.out
+        resume = getattr(sim, "_resume", None)
+        sim._resume = None
+        status, message, notes = "completed", "", []
+        bar = None
+        seg_out0 = seg_ck0 = 0.0
+        t0 = time.perf_counter()
+        started = False
+        self.stop.__enter__()
+        sim.stop = self.stop
+        try:
+            self._start(resume)
+            seg_out0, seg_ck0 = self.loop.output_s, self.loop.checkpoint_s
+            t0 = time.perf_counter()
+            started = True
+            if self.progress and sys.stderr.isatty():
+                from tqdm import tqdm
+
+                bar = tqdm(total=round(self.t_end, 9), initial=round(sim.t, 9), unit="s", desc=case.case.name,
+                           file=sys.stderr, bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.3f}/{total:.3f} s "
+                           "[{elapsed}<{remaining}{postfix}]")
+            try:
+                self._open_outputs(resume)
+                self._steps(bar)
+            except RunUnstable as e:
+                status, message = "unstable", str(e)
+                try:
+                    self.emit([k for k in ("probe", "vtu", "snapshot") if k in self.events], advance=False)
+                except OutputFailed as e2:
+                    notes.append(str(e2))
+            except OutputFailed as e:
+                status, message = "failed", str(e)
+            if status == "completed" and self.stop.signum is not None and self._running():
+                status = "interrupted"
+                message = f"interrupted by {self.stop.name} at step {sim.steps} (t = {sim.t:.5g} s)"
+            if status == "completed":
+                if not self._running() and sim.t < self.t_end * (1 - 1e-12):
+                    message = f"stopped at time.max_steps = {self.max_steps} (t = {sim.t:.5g} s)"
+                elif self.pvd is not None and self.pvd.entries and self.pvd.entries[-1][0] < sim.t - 1e-12:
+                    try:  # the final state, when the end is not a VTU time
+                        self.emit(["vtu"], advance=False)
+                    except OutputFailed as e:
+                        status, message = "failed", str(e)
+            try:
+                self.save_checkpoint()
+            except OutputFailed as e:
+                notes.append(str(e))
+        except KeyboardInterrupt:  # a second signal: stop now, without a new checkpoint
+            status, message = "interrupted", f"interrupted at step {sim.steps} (t = {sim.t:.5g} s)"
+        finally:
+            self.stop.__exit__(None, None, None)
+            if started:
+                lp = self.loop
+                lp.loop_s += time.perf_counter() - t0 - (lp.output_s - seg_out0) - (lp.checkpoint_s - seg_ck0)
+            if bar is not None:
+                bar.close()
+        if not started:  # interrupted while compiling or restoring: nothing to report
+            raise KeyboardInterrupt
+        message = "; ".join([m for m in [message] + notes if m])
+        files = checkpoint.checkpoint_files(out)
+        if status == "unstable" and files and int(files[-1].stem[5:]) == sim.steps:
+            message += f"; the state at this step is in {files[-1]}"
+        elif (status != "completed" or notes) and files:
+            message += (f"; resume from the checkpoint at step {int(files[-1].stem[5:])} (t = "
+                        f"{checkpoint.read_meta(files[-1])['t']:.5g} s) with: emps run --resume {out}")
+        try:
+            if self.run_log is not None and not self.run_log.closed:
+                self.log(f"{status}{': ' + message if message else ''}")
+        except OutputFailed:
+            pass
+        for w in self.writers:
+            w.close()
+        return self._finish(status, message, files)
+
+    def _finish(self, status: str, message: str, files) -> RunResult:
+        from .simulation import RunResult
+
+        sim, case, p, loop, out = self.sim, self.sim.case, self.sim.particles, self.loop, self.out
+        n_part = p.n_total - p.n_out
+        summary = {
+            "case": case.case.name, "dim": case.case.dim, "status": status, "message": message,
+            "n_fluid": p.n_fluid, "n_wall": p.n_wall, "n_dummy": p.n_dummy, "n_out": p.n_out,
+            "steps": sim.steps, "t_end": sim.t, "wall_time_s": loop.loop_s, "compile_time_s": loop.compile_s,
+            "output_time_s": loop.output_s, "checkpoint_time_s": loop.checkpoint_s,
+            "particle_steps_per_s": n_part * sim.steps / loop.loop_s if loop.loop_s > 0 else 0.0,
+            "dt_min_s": loop.dt_min if sim.steps else None, "dt_max_s": loop.dt_max if sim.steps else None,
+            "threads": numba.get_num_threads(), "emps_version": __version__, "numba_version": numba.__version__,
+            "signal": self.stop.name,
+            "checkpoint": str(files[-1].relative_to(out)) if files else None,
+            "resumed_at_steps": loop.resumed_at,
+            "derived": {
+                "l0_m": sim.l0, "sound_speed_m_s": sim.sound_speed,
+                "n0_density": sim.c_n.n0, "n0_gradient": sim.c_g.n0, "n0_laplacian": sim.c_l.n0,
+                "lambda0_m2": sim.c_l.lambda0 * sim.l0**2,
+                "pressure": sim.pressure_model.describe(), "wall": sim.wall.describe(),
+                "neighbour_builds": sim.neighbours.builds, "neighbour_early_builds": sim.neighbours.early_builds,
+                "max_velocity_bound_m_s": sim.max_velocity,
+            },
+            "particles_out": sim.out_log,
+            "parameters": resolved(case),
+        }
+        try:
+            write_json(out / "summary.json", summary)
+        except OSError as e:
+            summary["status"] = "failed"
+            summary["message"] = "; ".join(m for m in (message, f"writing summary.json failed: {e.strerror or e}") if m)
+        probes = {"t": np.array([r[0] for r in loop.rows])}
+        for k, name in enumerate(sim.probes.names):
+            probes[name] = np.array([r[k + 1] for r in loop.rows])
+        return RunResult(summary, probes, out)
