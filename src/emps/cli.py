@@ -13,9 +13,14 @@ import sys
 from .config import CaseError
 
 
+def one_line(text: str) -> str:
+    """``text`` with every character that could break or hide a line (newlines, controls) escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"emps: error: {message}\n")
+        sys.stderr.write(f"emps: error: {one_line(message)}\n")
         raise SystemExit(2)
 
 
@@ -75,11 +80,11 @@ def cmd_run(args) -> int:
         raise CaseError(f"--resume '{args.resume}': {e}") from None
     s = res.summary
     if res.status == "unstable":
-        sys.stderr.write(f"emps: run unstable: {s['message']}\nemps: outputs kept in {res.out}\n")
+        sys.stderr.write(f"emps: run unstable: {one_line(s['message'])}\nemps: outputs kept in {one_line(res.out)}\n")
     elif res.status == "failed":
-        sys.stderr.write(f"emps: run failed: {s['message']}\nemps: outputs kept in {res.out}\n")
+        sys.stderr.write(f"emps: run failed: {one_line(s['message'])}\nemps: outputs kept in {one_line(res.out)}\n")
     elif res.status == "interrupted":
-        sys.stderr.write(f"emps: {s['message']}; outputs kept in {res.out}\n")
+        sys.stderr.write(f"emps: {one_line(s['message'])}; outputs kept in {one_line(res.out)}\n")
     elif not args.quiet:
         print(f"{s['case']}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
               f"{s['n_fluid']} fluid + {s['n_wall']} wall + {s['n_dummy']} dummy particles, "
@@ -98,7 +103,7 @@ def main(argv=None) -> int:
     try:
         return {"run": cmd_run, "cases": cmd_cases}[args.command](args)
     except CaseError as e:
-        sys.stderr.write(f"emps: error: {e}\n")
+        sys.stderr.write(f"emps: error: {one_line(e)}\n")
         return 2
     except KeyboardInterrupt:  # before the run's own handler was in place (or a second Ctrl-C)
         sys.stderr.write("emps: interrupted\n")
