@@ -268,7 +268,7 @@ def test_the_fuzz_harness_sees_all_three_outcomes():
     assert run_case_text(toml_dump(base_case(3)))[0] == 0
     code, err = run_case_text(toml_dump(base_case(2)), ["--set", "resolution.l0=nan"])
     assert code == 2 and "resolution.l0" in err
-    code, err = run_case_text(toml_dump(base_case(2)), ["--set", "resolution.l0=1e-6"])
+    code, err = run_case_text(toml_dump(base_case(2)), ["--set", "resolution.l0=1e-4"])
     assert code == 2 and "memory" in err
     code, err = run_case_text(toml_dump(base_case(2)), ["--set", "stability.max_velocity=1e-9"])
     assert code == 1 and "unstable" in err
