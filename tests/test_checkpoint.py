@@ -189,3 +189,43 @@ def test_unstable_run_writes_last_outputs_and_a_final_checkpoint(tmp_path):
     assert r.probes["t"][-1] == r.summary["t_end"]
     speed = np.sqrt((ck.arrays["u"] ** 2).sum(axis=1))
     assert speed.max() > 1.0  # the state that went over the bound is the one saved
+
+
+def test_nan_stops_the_run_naming_step_particle_and_neighbourhood(tmp_path, monkeypatch):
+    sim = emps.Simulation(emps.load_case("dambreak", SMALL))
+    step = sim.step
+
+    def step_with_nan(dt):  # particle 40 gets a NaN velocity at step 30
+        umax = step(dt)
+        if sim.steps == 30:
+            sim.particles.u[40, 0] = np.nan
+            sim.umax = float("nan")  # what correct() returns when a speed is NaN
+        return sim.umax
+
+    monkeypatch.setattr(sim, "step", step_with_nan)
+    r = sim.run(tmp_path, progress=False)
+    m = r.summary["message"]
+    assert r.status == "unstable" and r.summary["steps"] == 30
+    assert m.startswith("step 30 (t = ") and "fluid particle 40 at (" in m and "NaN velocity" in m
+    assert "particles within re (" in m and "nearest: " in m
+    ck = final_state(tmp_path)
+    assert ck.steps == 30 and np.isnan(ck.arrays["u"][40, 0])
+    assert (tmp_path / "vtu" / "particles_00001.vtu").exists()  # the last output, beside the one at t = 0
+    assert (tmp_path / "snapshots" / "snapshot_0001.png").exists()
+
+
+def test_nan_position_is_unstable_not_a_particle_out(tmp_path, monkeypatch):
+    sim = emps.Simulation(emps.load_case("dambreak", SMALL))
+    step = sim.step
+
+    def step_with_nan(dt):
+        umax = step(dt)
+        if sim.steps == 12:
+            sim.particles.x[7] = np.nan
+        return umax
+
+    monkeypatch.setattr(sim, "step", step_with_nan)
+    r = sim.run(tmp_path, progress=False)
+    assert r.status == "unstable" and r.summary["n_out"] == 0
+    assert r.summary["message"].startswith("step 12 (t = ") and "fluid particle 7 at (nan, nan) m: NaN position" in r.summary["message"]
+    assert len(r.probes["t"]) == 2 and np.isfinite(r.probes["front"]).all()  # t = 0 and the last row, finite

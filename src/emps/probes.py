@@ -61,6 +61,7 @@ class FrontProbe:
 
     def sample(self, particles, tree=None, carriers=None) -> float:
         xf = particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
+        xf = xf[np.isfinite(xf).all(axis=1)]  # a run that blew up still gets its last probe row
         if len(xf) == 0:
             return float("nan")
         pairs = cKDTree(xf).query_pairs(self.link, output_type="ndarray")
@@ -85,6 +86,7 @@ class ProbeSet:
         self.names = [p.name for p in self.probes]
 
     def sample(self, particles) -> list[float]:
-        carriers = np.nonzero((particles.kind == FLUID) | (particles.kind == WALL))[0]
+        carriers = np.nonzero(((particles.kind == FLUID) | (particles.kind == WALL))
+                              & np.isfinite(particles.x).all(axis=1))[0]
         tree = cKDTree(particles.x[carriers]) if any(isinstance(p, PressureProbe) for p in self.probes) else None
         return [p.sample(particles, tree, carriers) for p in self.probes]

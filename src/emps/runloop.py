@@ -227,8 +227,9 @@ class RunLoop:
                 status, message = "unstable", str(e)
                 try:
                     self.emit([k for k in ("probe", "vtu", "snapshot") if k in self.events], advance=False)
-                except OutputFailed as e2:
-                    notes.append(str(e2))
+                except Exception as e2:  # a state that blew up may not be drawable: say so, keep going
+                    notes.append(str(e2) if isinstance(e2, OutputFailed) else
+                                 f"the last outputs could not be made: {type(e2).__name__}: {e2}")
             except OutputFailed as e:
                 status, message = "failed", str(e)
             if status == "completed" and self.stop.signum is not None and self._running():

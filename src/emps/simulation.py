@@ -149,6 +149,10 @@ class Simulation:
             raise RunUnstable(self._describe_particle(i, "NaN velocity" if not math.isfinite(speed[i]) else
                                                       f"speed {speed[i]:.3g} m/s above the bound {self.max_velocity:.3g} m/s"))
         gone = mark_out(p.x, p.kind, self.lo, self.hi, p.n_fluid)
+        blown = [int(i) for i in gone if not np.all(np.isfinite(p.x[i]))]
+        if blown:  # not particles that left: particles that blew up
+            p.kind[gone] = FLUID
+            raise RunUnstable(self._describe_particle(blown[0], "NaN position"))
         for i in gone:
             self.out_log.append({"particle": int(i), "t": self.t, "step": self.steps,
                                  "position": [float(v) for v in p.x[i]]})
