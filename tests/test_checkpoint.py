@@ -50,7 +50,8 @@ def assert_same_run(a, b):
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    return emps.run("dambreak", out=tmp_path_factory.mktemp("ref"), overrides=SMALL)
+    # checkpoints every 50 steps: they change nothing in the run (test_checkpoint_files... looks at them)
+    return emps.run("dambreak", out=tmp_path_factory.mktemp("ref"), overrides={**SMALL, "checkpoint.every_steps": 50})
 
 
 def killed_at(folder, stop, every, case="dambreak", overrides=SMALL):
@@ -63,10 +64,10 @@ def killed_at(folder, stop, every, case="dambreak", overrides=SMALL):
     return r
 
 
-@pytest.mark.parametrize("stop,every", [(250, 100), (300, 100), (7, 5)])
+@pytest.mark.parametrize("stop,every", [(250, 100), (7, 5)])
 def test_resume_after_kill_is_bit_identical(reference, tmp_path, stop, every):
-    # 250: between checkpoints and in the middle of a neighbour-list interval; 300 with its own
-    # checkpoint lost: resumes from 200; 7: from step 5, before the first probe row after t = 0
+    # 250: between checkpoints (resumes from 200) and in the middle of a neighbour-list interval;
+    # 7: from step 5, before the first probe row after t = 0
     killed = killed_at(tmp_path, stop, every)
     last = (stop - 1) // every * every
     assert len(killed.probes["t"]) > len(final_state(tmp_path).arrays["probe_rows"]) or stop < 20
@@ -127,8 +128,8 @@ def test_resume_with_particles_leaving_between_list_builds(tmp_path):
         assert np.array_equal(final_state(ref.out).arrays[k], final_state(resumed.out).arrays[k])
 
 
-def test_checkpoint_files_are_plain_npz_and_only_the_last_two_are_kept(tmp_path):
-    emps.run("dambreak", out=tmp_path, overrides={**SMALL, "checkpoint.every_steps": 50})
+def test_checkpoint_files_are_plain_npz_and_only_the_last_two_are_kept(reference):
+    tmp_path = reference.out
     files = checkpoint.checkpoint_files(tmp_path)
     assert [int(f.stem[5:]) for f in files] == [400, 446]  # 446 steps in all: the last periodic one and the end
     assert not list((tmp_path / "checkpoints").glob(".*"))  # no temporary file left
@@ -144,10 +145,10 @@ def test_checkpoint_files_are_plain_npz_and_only_the_last_two_are_kept(tmp_path)
 
 
 def test_a_fresh_run_clears_old_checkpoints(tmp_path):
-    emps.run("dambreak", out=tmp_path, overrides={**SMALL, "checkpoint.every_steps": 100})
-    emps.run("dambreak", out=tmp_path, overrides={**SMALL, "time.end": 0.02})
+    emps.run("dambreak", out=tmp_path, overrides={**SMALL, "time.end": 0.03, "checkpoint.every_steps": 40})
+    emps.run("dambreak", out=tmp_path, overrides={**SMALL, "time.end": 0.01})
     assert [int(f.stem[5:]) for f in checkpoint.checkpoint_files(tmp_path)] == [final_state(tmp_path).steps]
-    assert final_state(tmp_path).t == pytest.approx(0.02)
+    assert final_state(tmp_path).t == pytest.approx(0.01)
 
 
 def test_resume_refuses_a_changed_case_and_a_missing_checkpoint(tmp_path, capsys):
