@@ -136,13 +136,13 @@ class GeometryCfg(Section):
 
 class Probe(Section):
     name: str
-    kind: Literal["pressure", "front"]
-    point: list[float] | None = None  #: m, for pressure probes
+    kind: Literal["pressure", "front", "level"]
+    point: list[float] | None = None  #: m; pressure: the point; level: its horizontal position (d - 1)
 
     @model_validator(mode="after")
     def _point(self):
-        if self.kind == "pressure" and self.point is None:
-            raise ValueError("a pressure probe needs a point")
+        if self.kind in ("pressure", "level") and self.point is None:
+            raise ValueError(f"a {self.kind} probe needs a point")
         return self
 
 
@@ -203,8 +203,10 @@ class Case(Section):
             if pr.name in names:
                 raise _KeyError(f"probes.{k}.name", f"duplicate probe name {pr.name!r}")
             names.add(pr.name)
-            if pr.point is not None and len(pr.point) != d:
-                raise _KeyError(f"probes.{k}.point", f"needs {d} components")
+            need = d - 1 if pr.kind == "level" else d
+            if pr.point is not None and len(pr.point) != need:
+                what = " (the gauge's horizontal position)" if pr.kind == "level" else ""
+                raise _KeyError(f"probes.{k}.point", f"needs {need} components{what}")
         return self
 
 

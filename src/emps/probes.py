@@ -13,6 +13,15 @@ inside the fluid, on a wall line, or behind it (wall particles carry pressure in
 Front probe (m): the position of the surge front, measured from the inner face of the left wall
 (x = 0): the rightmost fluid particle of the largest cluster of fluid particles, two particles
 being linked when closer than 1.5 l0. Lone splash particles or detached drops do not count.
+
+Level probe (m): the water level at a horizontal position X (a wave gauge). The fluid particles
+whose horizontal distance to X is below 0.75 l0 (a band one or two lattice columns wide, never
+empty on the initial lattice) are sorted by height; starting from the tank floor (height 0), the
+column is followed upwards while consecutive heights are at most 2 l0 apart (an air gap thicker than
+one particle ends it). The level is the height of the top particle of that column plus l0/2 (the
+half spacing it stands for), so a block of N layers on the floor reads N l0 exactly. A band whose
+lowest particle is more than 2 l0 above the floor reads 0 (dry floor, only spray or a jet above).
+Drops and a plunging jet above an air layer do not count.
 """
 
 from __future__ import annotations
@@ -71,6 +80,31 @@ class FrontProbe:
         return float(xf[labels == biggest, self.axis].max())
 
 
+class LevelProbe:
+    def __init__(self, name, point, l0):
+        self.name = name
+        self.point = np.asarray(point, dtype=np.float64)  # horizontal position, d - 1 components
+        self.l0 = l0
+        self.band = 0.75 * l0
+        self.gap = 2.0 * l0
+
+    def sample(self, particles, tree=None, carriers=None) -> float:
+        return water_level(particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID],
+                           self.point, self.l0, self.band, self.gap)
+
+
+def water_level(xf: np.ndarray, point: np.ndarray, l0: float, band: float, gap: float) -> float:
+    """Level (m) of the fluid column on the floor at horizontal ``point`` from fluid positions
+    ``xf`` ``[n, d]`` (last axis vertical); see the module docstring."""
+    h = xf[:, :-1] - point
+    y = np.sort(xf[np.sqrt((h**2).sum(axis=1)) < band, -1])
+    if len(y) == 0 or y[0] > gap:
+        return 0.0
+    breaks = np.nonzero(np.diff(y) > gap)[0]
+    top = y[breaks[0]] if len(breaks) else y[-1]
+    return float(top + 0.5 * l0)
+
+
 class ProbeSet:
     """All probes of a case; ``sample`` returns one row of values in probe order."""
 
@@ -80,6 +114,8 @@ class ProbeSet:
         for p in case.probes:
             if p.kind == "pressure":
                 self.probes.append(PressureProbe(p.name, p.point, re_grad_m, l0, case.fluid.density, case.fluid.gravity))
+            elif p.kind == "level":
+                self.probes.append(LevelProbe(p.name, p.point, l0))
             else:
                 self.probes.append(FrontProbe(p.name, l0))
         self.names = [p.name for p in self.probes]

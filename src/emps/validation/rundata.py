@@ -1,0 +1,73 @@
+"""A finished (or stopped) run read back from its folder: the case, the summary, the probes and the
+particle frames of its VTU output."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Case, CaseError, load_case
+from ..io.vtu import read_vtu_points
+from ..simulation import read_probes
+
+
+@dataclass
+class RunData:
+    run_dir: Path
+    case: Case
+    summary: dict
+    probes: dict[str, np.ndarray]
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> "RunData":
+        """Read ``summary.json`` and ``probes.csv`` of an emps run folder; CaseError if it is not one."""
+        run_dir = Path(run_dir)
+        s_path = run_dir / "summary.json"
+        try:
+            summary = json.loads(s_path.read_text(encoding="utf-8"))
+            params = summary["parameters"]
+        except FileNotFoundError:
+            raise CaseError(f"--from '{run_dir}': no summary.json there (not an emps run folder)") from None
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise CaseError(f"--from '{run_dir}': summary.json cannot be read: {e}") from None
+        try:
+            case = load_case(params)
+        except CaseError as e:
+            raise CaseError(f"--from '{run_dir}': its parameters are not a valid case: {e}") from None
+        try:
+            probes = read_probes(run_dir)
+        except (OSError, ValueError) as e:
+            raise CaseError(f"--from '{run_dir}': probes.csv cannot be read: {e}") from None
+        return cls(run_dir, case, summary, probes)
+
+    @property
+    def status(self) -> str:
+        return self.summary.get("status", "unknown")
+
+    def frames(self) -> list[tuple[float, Path]]:
+        """(time s, path) of every VTU frame listed in ``particles.pvd``, in time order."""
+        pvd = self.run_dir / "particles.pvd"
+        if not pvd.exists():
+            return []
+        text = pvd.read_text(encoding="utf-8")
+        out = [(float(t), self.run_dir / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', text)]
+        return [(t, p) for t, p in sorted(out) if p.exists()]
+
+    def frame(self, path: Path) -> "Frame":
+        x, fields = read_vtu_points(path)
+        return Frame(x, fields, self.case.case.dim)
+
+
+class Frame:
+    """Particles of one VTU frame, with the attributes the probes read (``x``, ``kind``,
+    ``pressure``, ``n_fluid``): fluid particles come first in a frame as in a run."""
+
+    def __init__(self, x3: np.ndarray, fields: dict[str, np.ndarray], d: int):
+        self.kind = np.asarray(fields["kind"]).astype(np.int8)
+        self.pressure = np.asarray(fields["pressure"], dtype=np.float64)
+        self.x = np.ascontiguousarray(x3[:, :d], dtype=np.float64)
+        self.n_fluid = len(self.x)
