@@ -1,4 +1,4 @@
-"""Command line: ``emps run``, ``emps cases``.
+"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``.
 
 Exit codes: 0 success, 1 the run went unstable or failed, 2 bad input (one line on stderr naming
 the key and what is wrong), 130 interrupted.
@@ -28,6 +28,23 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case key by its dotted name, e.g. --set time.end=0.5")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     sub.add_parser("cases", help="list the built-in cases")
+    v = sub.add_parser("validate", help="run a built-in case (or read a finished run) and compare it with experiment/theory")
+    v.add_argument("case", help="dambreak, koshizuka_oka, lobovsky, hydrostatic (or a case file of that name)")
+    v.add_argument("--out", help="output folder (default runs/<case>, or the --from folder)")
+    v.add_argument("--from", dest="from_run", metavar="RUN_DIR", help="validate this finished run instead of running")
+    v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case key by its dotted name")
+    v.add_argument("--quiet", action="store_true", help="no progress bar, no metric lines")
+    w = sub.add_parser("sweep", help="run every combination of parameter values (local processes or a Dask cluster)")
+    w.add_argument("case", help="built-in case name or path to a .toml case file")
+    w.add_argument("--param", dest="params", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="a swept key and its values; several --param give every combination")
+    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case key in every variant")
+    w.add_argument("--out", help="sweep folder (default sweeps/<case>)")
+    w.add_argument("--workers", type=int, help="local worker processes (default: the number of cores)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -70,13 +87,43 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_validate(args) -> int:
+    from .validation import validate
+
+    res = validate(args.case, out=args.out, from_run=args.from_run, overrides=args.overrides, progress=not args.quiet)
+    if not args.quiet:
+        for k, m in res.metrics.items():
+            ref = f" (reference {m['reference']:.4g})" if m.get("reference") is not None else ""
+            ok = "" if "pass" not in m else ("  ok" if m["pass"] else f"  FAILS the bound {m['bound']:g}")
+            val = "n/a" if m["value"] is None else f"{m['value']:.4g}"
+            print(f"{k:28s} {val} {m['unit'] if m['unit'] != '1' else ''}{ref}{ok}")
+        print(f"{res.case}: run {res.status}; validation.json and report.md -> {res.out}")
+    if res.status == "unstable":
+        sys.stderr.write(f"emps: the run went unstable; metrics cover the part that ran ({res.out})\n")
+        return 1
+    return 0 if res.status == "completed" else 130
+
+
+def cmd_sweep(args) -> int:
+    from .validation.sweep import sweep
+
+    res = sweep(args.case, args.params, args.overrides, out=args.out, workers=args.workers, scheduler=args.scheduler,
+                progress=not args.quiet)
+    bad = [r for r in res.rows if r["status"] != "completed"]
+    if not args.quiet:
+        print(f"{len(res.rows)} variants ({len(res.rows) - len(res.ran)} resumed, {len(bad)} not completed) -> {res.csv}")
+    for r in bad:
+        sys.stderr.write(f"emps: variant {r['variant']}: {r['status']}: {r['message']}\n")
+    return 1 if bad else 0
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()
         return 2
     try:
-        return {"run": cmd_run, "cases": cmd_cases}[args.command](args)
+        return {"run": cmd_run, "cases": cmd_cases, "validate": cmd_validate, "sweep": cmd_sweep}[args.command](args)
     except CaseError as e:
         sys.stderr.write(f"emps: error: {e}\n")
         return 2
