@@ -52,6 +52,7 @@ P_A_BOUND = 0.05
 
 
 def metric(value, unit: str, definition: str, reference=None, error=None, bound=None, relative: bool = False) -> dict:
+    """One entry of ``validation.json``; NaN (nothing to compare) is written as null and fails a bound."""
     m = {"value": _f(value), "unit": unit, "definition": definition}
     if reference is not None:
         m["reference"] = _f(reference)
@@ -62,7 +63,7 @@ def metric(value, unit: str, definition: str, reference=None, error=None, bound=
     if bound is not None:
         e = m.get("error", m["value"])
         m["bound"] = bound
-        m["pass"] = bool(math.isfinite(e) and abs(e) <= bound)
+        m["pass"] = e is not None and abs(e) <= bound
     return m
 
 

@@ -50,8 +50,8 @@ class RunData:
 
     def frames(self) -> list[tuple[float, Path]]:
         """(time s, path) of every VTU frame listed in ``particles.pvd``, in time order."""
-        pvd = self.run_dir / "particles.pvd"
-        if not pvd.exists():
+        pvd = self.run_dir / "particles.pvd" if self.run_dir is not None else None
+        if pvd is None or not pvd.exists():
             return []
         text = pvd.read_text(encoding="utf-8")
         out = [(float(t), self.run_dir / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', text)]

@@ -36,6 +36,8 @@ from pathlib import Path
 from ..config import CaseError, load_case, parse_value, read_case_dict, resolved
 from ..io.files import atomic_write, write_json
 
+#: s to wait for a Dask scheduler before giving up
+CONNECT_TIMEOUT_S = 15.0
 #: per-variant record in its run folder: the variant's wall time (set-up, run, outputs, validation)
 VARIANT_FILE = "variant.json"
 
@@ -365,7 +367,7 @@ def _run_dask(address, base, pending, root, validator, done):
     except ImportError:
         raise CaseError("--scheduler: dask.distributed is not installed (pip install distributed)") from None
     try:
-        client = Client(address, timeout=15)
+        client = Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as e:
         raise CaseError(f"--scheduler '{address}': cannot connect: {e}") from None
     try:

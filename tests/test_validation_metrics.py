@@ -1,0 +1,190 @@
+"""Validation metrics on synthetic data with known answers, the water-level probe on exact
+lattices, and the case validators fed with the experiments themselves."""
+
+import math
+
+import numpy as np
+import pytest
+
+import emps
+from emps.analysis import MM_FRONT_N2_2, load_reference
+from emps.particles import FLUID, WALL
+from emps.probes import LevelProbe, water_level
+from emps.validation import VALIDATORS
+from emps.validation import metrics as M
+from emps.validation.cases import LOB_LEVEL, LOB_PRESSURE
+from emps.validation.rundata import RunData
+
+
+# -- metrics ------------------------------------------------------------------------------------
+def test_curve_error_linear_is_exact_and_range_is_respected():
+    # a linear simulated curve is interpolated exactly: the difference is the offset everywhere
+    xs = np.linspace(0.0, 2.0, 7)
+    xr = np.array([-1.0, 0.1, 0.77, 1.5, 2.0, 3.0])  # -1 and 3 lie outside the run
+    e = M.curve_error(xs, 2 * xs + 0.25, xr, 2 * xr)
+    assert e["n_points"] == 4
+    assert e["rms"] == pytest.approx(0.25, abs=1e-12)
+    assert e["bias"] == pytest.approx(0.25, abs=1e-12)
+    assert e["max_abs"] == pytest.approx(0.25, abs=1e-12)
+    # errors of +a and -a: rms a, bias 0
+    e = M.curve_error(xs, 0 * xs, np.array([0.5, 1.5]), np.array([0.3, -0.3]))
+    assert e["rms"] == pytest.approx(0.3) and e["bias"] == pytest.approx(0.0, abs=1e-15)
+    assert M.curve_error(xs, xs, np.array([5.0]), np.array([1.0]))["n_points"] == 0
+
+
+def test_first_crossing_and_impact():
+    t = np.linspace(0, 1, 11)
+    assert M.first_crossing(t, 10 * t, 2.5) == pytest.approx(0.25, abs=1e-12)  # between samples, linear
+    assert math.isnan(M.first_crossing(t, 0 * t, 0.1))
+    assert M.first_crossing(t, 1 + t, 0.5) == 0.0
+    # a triangular pulse (peak 3 at t = 1.2) and a larger, later one (5 at t = 4) outside the window
+    t = np.linspace(0, 5, 501)
+    p = np.maximum(0, 3 - 15 * np.abs(t - 1.2)) + np.maximum(0, 5 - 15 * np.abs(t - 4.0))
+    r = M.impact(t, p, 0.3, 1.0)
+    assert r["impact_time"] == pytest.approx(1.2 - 2.7 / 15, abs=1e-9)
+    assert r["peak"] == pytest.approx(3.0) and r["peak_time"] == pytest.approx(1.2)
+    assert M.impact(t, p, 0.3, 5.0)["peak"] == pytest.approx(5.0)
+
+
+def test_window_stats_of_a_sine():
+    # whole periods sampled evenly: mean exact, std A / sqrt(2), max - min = 2A (samples on the extremes)
+    t = np.arange(0, 2.0, 0.01)
+    v = 4233.6 + 50 * np.sin(2 * np.pi * 5 * t)
+    w = M.window_stats(t, v, 0.0, 2.0)
+    assert w["mean"] == pytest.approx(4233.6, rel=1e-12)
+    assert w["std"] == pytest.approx(50 / math.sqrt(2), rel=1e-9)
+    assert w["peak_to_peak"] == pytest.approx(100, rel=1e-9)
+    assert w["n_samples"] == 200
+
+
+def test_convergence_rate():
+    h = np.array([0.012, 0.006, 0.003])
+    r = M.convergence_rate(h, 3.0 * h**1.5)
+    assert r["rate"] == pytest.approx(1.5, abs=1e-12)
+    assert r["pairwise"] == pytest.approx([1.5, 1.5], abs=1e-12)
+    assert M.convergence_rate(h, [0.2, 0.1, 0.05])["pairwise"] == pytest.approx([1.0, 1.0])
+
+
+# -- water-level probe ----------------------------------------------------------------------------
+def _lattice_columns(heights, l0, x0=0.0):
+    """Columns of particles at x = x0 + (i + 1/2) l0, column i with heights[i] layers on the floor."""
+    pts = [(x0 + (i + 0.5) * l0, (k + 0.5) * l0) for i, n in enumerate(heights) for k in range(n)]
+    return np.array(pts, dtype=float).reshape(-1, 2)
+
+
+@pytest.mark.parametrize("point", [0.045, 0.05, 0.0525])  # on a column, between two, off-centre
+def test_level_of_a_lattice_block_is_exact(point):
+    l0 = 0.01
+    x = _lattice_columns([30] * 10, l0)
+    assert water_level(x, np.array([point]), l0, 0.75 * l0, 2 * l0) == pytest.approx(0.3, abs=1e-12)
+
+
+def test_level_ignores_drops_and_reads_zero_when_dry():
+    l0 = 0.01
+    x = _lattice_columns([12, 12, 12], l0)
+    drop = np.array([[0.015, 0.30], [0.015, 0.31]])  # a drop far above the column
+    assert water_level(np.vstack([x, drop]), np.array([0.015]), l0, 0.75 * l0, 2 * l0) == pytest.approx(0.12)
+    # only a jet above the floor at x = 0.5: dry
+    jet = np.array([[0.5, 0.05], [0.5, 0.06]])
+    assert water_level(np.vstack([x, jet]), np.array([0.5]), l0, 0.75 * l0, 2 * l0) == 0.0
+    # columns of different heights in the band: the highest surface connected to the floor
+    x2 = _lattice_columns([10, 14], l0)
+    assert water_level(x2, np.array([0.01]), l0, 0.75 * l0, 2 * l0) == pytest.approx(0.14)
+
+
+def test_level_probe_3d_and_skips_non_fluid():
+    class P:
+        pass
+
+    l0 = 0.02
+    g = np.meshgrid(*[(np.arange(n) + 0.5) * l0 for n in (5, 5, 8)], indexing="ij")
+    p = P()
+    p.x = np.stack([a.ravel() for a in g], axis=1)
+    p.kind = np.full(len(p.x), FLUID, np.int8)
+    p.n_fluid = len(p.x)
+    pr = LevelProbe("h", [0.05, 0.04], l0)
+    assert pr.sample(p) == pytest.approx(8 * l0)
+    p.kind[p.x[:, 2] > 5 * l0] = WALL  # not fluid: not counted
+    assert pr.sample(p) == pytest.approx(5 * l0)
+
+
+def test_level_probe_in_a_case_reads_the_initial_column(tmp_path):
+    res = emps.run("lobovsky", out=tmp_path, overrides={"time.end": 0.001, "resolution.l0": 0.02,
+                                                        "output.vtu": False, "output.snapshots": False})
+    assert res.status == "completed"
+    assert res.probes["H1"][0] == pytest.approx(0.3, abs=1e-12)  # inside the column: H
+    assert res.probes["H2"][0] == 0.0 and res.probes["H4"][0] == 0.0  # dry floor downstream
+
+
+def test_level_probe_point_schema():
+    with pytest.raises(emps.CaseError, match="probes.5.point"):
+        emps.load_case("lobovsky", ["probes.5.point=[0.3, 0.1]"])
+    with pytest.raises(emps.CaseError, match="needs a point"):
+        emps.load_case("dambreak", {"probes": [{"name": "h", "kind": "level"}]})
+
+
+# -- validators fed with the reference data ------------------------------------------------------
+def _fake_run(case_name, probes, overrides=None):
+    case = emps.load_case(case_name, overrides)
+    return RunData(run_dir=None, case=case, summary={"status": "completed"}, probes=probes)
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.1])
+def test_dambreak_front_metric_against_martin_moyce_itself(shift):
+    """The experiment's own points, turned into a run in metres and seconds with the case's a and g,
+    give an RMS of exactly the shift: checks T = t sqrt(2g/a), Z = z/a and the Z <= 3.8 cut."""
+    ref = load_reference(MM_FRONT_N2_2)
+    T, Z = ref["T_n_t_sqrt_g_over_a"], ref["Z_z_over_a"]
+    a, g = 0.216, 9.8
+    rd = _fake_run("dambreak", {"t": T / math.sqrt(2 * g / a), "front": (Z + shift) * a})
+    m = VALIDATORS["dambreak"].metrics(rd)
+    assert m["front_rms_Z"]["value"] == pytest.approx(shift, abs=1e-12)
+    assert m["front_bias_Z"]["value"] == pytest.approx(shift, abs=1e-12)
+    assert m["front_rms_Z"]["pass"] is (shift <= 0.15)
+    assert "Martin & Moyce" in m["front_rms_Z"]["definition"]
+    assert f"({int((Z <= 3.8).sum())} points)" in m["front_rms_Z"]["definition"]
+
+
+def test_lobovsky_metrics_against_the_experiment_itself():
+    """The experimental series, given back in Pa, m and s, match themselves: zero errors."""
+    H, g, rho = 0.3, 9.81, 1000.0
+    s = math.sqrt(g / H)
+    t = np.linspace(0, 11.5, 40001)
+    probes = {"t": t / s}
+    for name, f in LOB_PRESSURE.items():
+        r = load_reference(f)
+        te, pe = (r[k] for k in r)
+        probes[name] = np.interp(t, te, pe) * rho * g * H
+    for name, files in LOB_LEVEL.items():
+        r = load_reference(files[0])
+        te, he = (r[k] for k in r)
+        probes[name] = np.interp(t, te, he) * H
+    m = VALIDATORS["lobovsky"].metrics(_fake_run("lobovsky", probes))
+    for name in LOB_PRESSURE:
+        # resampled on a grid of 2.9e-4 in t sqrt(g/H) (the record's step is 2.9e-4 too): the crossing
+        # moves by less than one step and the peak by less than the change of p over a step
+        assert abs(m[f"{name}_impact_time"]["error"]) < 2.9e-4
+        assert abs(m[f"{name}_first_peak"]["error"]) < 0.05
+    assert m["P1_first_peak"]["pass"] is True and m["P1_first_peak"]["bound"] == 0.30
+    # H1 resampled (piecewise linear onto a grid 65x finer than its 0.019 step): errors of order 1e-5
+    assert m["H1_rms"]["value"] == pytest.approx(0.0, abs=1e-4)
+    # H2-H4 are compared with both experimental series at once (n0 + n1 points); given the first,
+    # the error is 0 on its n0 points and the two series' difference on the other n1:
+    # RMS = exp_spread sqrt(n1 / (n0 + n1)), up to the resampling (1 %)
+    for name in ("H2", "H3", "H4"):
+        n0, n1 = (len(next(iter(load_reference(f).values()))) for f in LOB_LEVEL[name])
+        want = m[f"{name}_exp_spread"]["value"] * math.sqrt(n1 / (n0 + n1))
+        assert m[f"{name}_rms"]["value"] == pytest.approx(want, rel=0.01)
+
+
+def test_hydrostatic_metrics_of_a_synthetic_oscillation():
+    th = 1000 * 9.8 * 0.432
+    t = np.arange(0, 3.0 + 1e-9, 0.005)
+    p = th * 1.02 + 40 * np.sin(2 * np.pi * 2 * t)  # 2 % high, oscillation amplitude 40 Pa
+    m = VALIDATORS["hydrostatic"].metrics(_fake_run("hydrostatic", {"t": t, "p_A": p}))
+    # window 1-3 s: 4 whole periods plus the end sample, hence the small tolerances
+    assert m["p_A_mean_Pa"]["error"] == pytest.approx(0.02, abs=1e-4)
+    assert m["p_A_std_Pa"]["value"] == pytest.approx(40 / math.sqrt(2), rel=1e-2)
+    assert m["p_A_peak_to_peak_Pa"]["value"] == pytest.approx(80, rel=1e-6)
+    assert m["p_A_mean_Pa"]["pass"] is True
+    assert "profile_depth_rms" not in m  # no VTU frames: no profile metrics
