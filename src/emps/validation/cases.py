@@ -262,6 +262,11 @@ class Lobovsky(Validator):
                 es["peak"], "p/(rho g H)", f"{where}: largest p/(rho g H) within {IMPACT_WINDOW} of t sqrt(g/H) after "
                 "the impact time; simulation sampled at output.probe_interval, experiment at 20 kHz (one realisation)",
                 reference=ee["peak"], relative=True, bound=P1_PEAK_BOUND if name == "P1" else None)
+            js, je = self._impulse(ts, ps, es["impact_time"]), self._impulse(te, pe, ee["impact_time"])
+            m[f"{name}_impulse"] = metric(js, "p/(rho g H) x t sqrt(g/H)", f"{where}: integral of p/(rho g H) over "
+                                          f"t sqrt(g/H) from the impact time to {IMPACT_WINDOW} after it (trapezoids; "
+                                          "less sensitive to the sampling and to acoustic spikes than the peak)",
+                                          reference=je, relative=True)
             t_hi = min(7.0, ts[-1] if len(ts) else 0.0)
             ws, we = M.window_stats(ts, ps, 3.0, t_hi), M.window_stats(te, pe, 3.0, t_hi)
             m[f"{name}_mean_3_7"] = metric(ws["mean"], "p/(rho g H)", f"{where}: mean p/(rho g H) over 3 <= t sqrt(g/H) "
@@ -284,6 +289,15 @@ class Lobovsky(Validator):
                 m[f"{name}_exp_spread"] = metric(spread["rms"], "h/H", f"gauge {name}: RMS difference between the two "
                                                  "experimental series (the experiment's own scatter)")
         return m
+
+    @staticmethod
+    def _impulse(t, p, t0):
+        if not math.isfinite(t0):
+            return float("nan")
+        sel = (t >= t0) & (t <= t0 + IMPACT_WINDOW)
+        if sel.sum() < 2 or t[sel][-1] < t0 + 0.99 * IMPACT_WINDOW:  # the run ends inside the window
+            return float("nan")
+        return float(np.trapezoid(p[sel], t[sel]))
 
     def overlay(self, runs, folder):
         plt = _plt()

@@ -1,0 +1,42 @@
+"""Validation bounds at the built-in cases' default settings (slow: minutes each; run with
+``python -m pytest -m slow``). The measured values are in docs/validation.md."""
+
+import pytest
+
+from emps.validation import validate
+
+pytestmark = pytest.mark.slow
+
+QUIET = {"output.vtu": False, "output.snapshots": False}
+
+
+def test_dambreak_front_against_martin_moyce(tmp_path):
+    """RMS of Z within 0.10 of Martin & Moyce n^2 = 2 up to Z = 3.8 (measured 0.091; the issue's
+    acceptance figure is 0.15, the two copies of the table agree to 0.02 in T)."""
+    m = validate("dambreak", out=tmp_path, overrides=QUIET).metrics
+    assert m["front_rms_Z"]["value"] < 0.10, m["front_rms_Z"]
+    assert m["front_rms_Z"]["pass"]
+
+
+def test_koshizuka_oka_front_against_the_experiment(tmp_path):
+    """RMS of Z within 0.15 of the experiment shown by Koshizuka & Oka (measured 0.088). The two
+    experiments (KO95, Martin & Moyce) differ from each other by up to 0.30 in Z, so a tighter
+    bound would judge the experiments rather than the solver."""
+    m = validate("koshizuka_oka", out=tmp_path, overrides=QUIET).metrics
+    assert m["front_rms_Z"]["value"] < 0.15, m["front_rms_Z"]
+
+
+def test_hydrostatic_p_A_and_profile(tmp_path):
+    """p_A within 5 % of rho g h over 1-3 s; the time-averaged pressure profile with depth within
+    3 % (RMS) of rho g (h - y) (measured values in docs/validation.md)."""
+    m = validate("hydrostatic", out=tmp_path, overrides={"output.snapshots": False}).metrics
+    assert abs(m["p_A_mean_Pa"]["error"]) < 0.05, m["p_A_mean_Pa"]
+    assert m["profile_depth_rms"]["value"] < 0.03, m["profile_depth_rms"]
+
+
+def test_lobovsky_first_impact_on_p1(tmp_path):
+    """The 3 mm sensor: impact within 0.2 of t sqrt(g/H) of the experiment's, and the first-impact
+    peak within 30 % of the experiment's (one realisation, 3.04)."""
+    m = validate("lobovsky", out=tmp_path, overrides=QUIET).metrics
+    assert abs(m["P1_impact_time"]["error"]) < 0.2, m["P1_impact_time"]
+    assert abs(m["P1_first_peak"]["error"]) < 0.30, m["P1_first_peak"]
