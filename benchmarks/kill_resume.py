@@ -5,7 +5,8 @@
 
 1. The reference: ``emps run dambreak --set time.end=END`` in one go (its wall time T is measured).
 2. The same run with a checkpoint every ``--every-steps`` steps, killed with SIGKILL at a moment
-   drawn uniformly from [1 s, 0.95 T] after its start.
+   drawn uniformly between its first checkpoint and 0.95 T after its start (a kill before the
+   first checkpoint leaves nothing to resume: ``--resume`` says so and the run starts again).
 3. Every file the killed run left is read back: probes.csv (every row whole), the PVD and every
    VTU (parsed), every PNG (complete: signature and IEND chunk); no temporary file is left.
 4. ``emps run --resume DIR``; then probes.csv must be byte-identical to the reference's, and the
@@ -93,15 +94,19 @@ def main(argv=None) -> int:
     ok = True
     for k in range(args.kills):
         out = work / f"killed_{k}"
-        delay = rng.uniform(1.0, 0.95 * t_ref)
+        start = time.monotonic()
         proc = subprocess.Popen(emps_cmd("run", "dambreak", "--quiet", "--out", str(out), *sets,
                                          "--set", f"checkpoint.every_steps={args.every_steps}"))
-        time.sleep(delay)
+        while not checkpoint.checkpoint_files(out) and proc.poll() is None:
+            time.sleep(0.01)
+        first = time.monotonic() - start
+        time.sleep(rng.uniform(0.0, max(0.0, 0.95 * t_ref - first)))
+        delay = time.monotonic() - start
         finished = proc.poll() is not None
         proc.send_signal(signal.SIGKILL)
         rc = proc.wait()
         files = checkpoint.checkpoint_files(out)
-        entry = {"kill_after_s": delay, "exit_code": rc, "finished_before_kill": finished,
+        entry = {"kill_after_s": delay, "first_checkpoint_after_s": first, "exit_code": rc, "finished_before_kill": finished,
                  "last_checkpoint_step": int(files[-1].stem[5:]) if files else None}
         entry["left_behind"] = check_readable(out)
         if files:
