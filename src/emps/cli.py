@@ -1,4 +1,4 @@
-"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``.
+"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``, ``emps wallfit``.
 
 Exit codes: 0 success, 1 the run went unstable or failed (an output could not be written), 2 bad
 input (one line on stderr naming the key and what is wrong), 130 interrupted by Ctrl-C (SIGINT),
@@ -54,6 +54,13 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=int, help="local worker processes (default: the number of cores)")
     w.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://127.0.0.1:8786")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
+    f = sub.add_parser("wallfit", help="fit the report's wall polynomials (eq 19, 21) to a multi-layer run")
+    f.add_argument("case", help="built-in case name or path to a .toml case file")
+    f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case key by its dotted name")
+    f.add_argument("--time", type=float, default=None, help="simulated time to sample, s (default: min(time.end, 1))")
+    f.add_argument("--every", type=int, default=10, help="steps between samples (default 10)")
+    f.add_argument("--out", help="JSON file for wall.polynomial_file (default runs/<case>/wallfit.json)")
     return p
 
 
@@ -142,13 +149,20 @@ def cmd_sweep(args) -> int:
     return 1 if bad else 0
 
 
+def cmd_wallfit(args) -> int:
+    from .walls.wallfit import wallfit_command
+
+    return wallfit_command(args)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()
         return 2
     try:
-        return {"run": cmd_run, "cases": cmd_cases, "validate": cmd_validate, "sweep": cmd_sweep}[args.command](args)
+        return {"run": cmd_run, "cases": cmd_cases, "validate": cmd_validate, "sweep": cmd_sweep,
+                "wallfit": cmd_wallfit}[args.command](args)
     except CaseError as e:
         sys.stderr.write(f"emps: error: {one_line(e)}\n")
         return 2
