@@ -66,42 +66,50 @@ def test_convergence_rate():
 
 
 # -- water-level probe ----------------------------------------------------------------------------
-def _lattice_columns(heights, l0, x0=0.0):
-    """Columns of particles at x = x0 + (i + 1/2) l0, column i with heights[i] layers on the floor."""
-    pts = [(x0 + (i + 0.5) * l0, (k + 0.5) * l0) for i, n in enumerate(heights) for k in range(n)]
+class _Particles:
+    def __init__(self, x):
+        self.x = np.asarray(x, dtype=float)
+        self.kind = np.full(len(self.x), FLUID, np.int8)
+        self.n_fluid = len(self.x)
+
+
+def _columns(heights, l0, x0=0.0, y0=0.0):
+    """Lattice columns at x = x0 + (i + 1/2) l0, column i with heights[i] layers from y0 up."""
+    pts = [(x0 + (i + 0.5) * l0, y0 + (k + 0.5) * l0) for i, n in enumerate(heights) for k in range(n)]
     return np.array(pts, dtype=float).reshape(-1, 2)
 
 
 @pytest.mark.parametrize("point", [0.045, 0.05, 0.0525])  # on a column, between two, off-centre
 def test_level_of_a_lattice_block_is_exact(point):
     l0 = 0.01
-    x = _lattice_columns([30] * 10, l0)
-    assert water_level(x, np.array([point]), l0, 0.75 * l0, 2 * l0) == pytest.approx(0.3, abs=1e-12)
+    pr = LevelProbe("h", [point], l0)
+    assert pr.sample(_Particles(_columns([30] * 10, l0))) == pytest.approx(0.3, abs=1e-12)
+    assert water_level(_columns([30] * 10, l0), np.array([point]), l0, 0.75 * l0) == pytest.approx(0.3, abs=1e-12)
 
 
-def test_level_ignores_drops_and_reads_zero_when_dry():
+def test_level_ignores_drops_reads_joined_jets_and_zero_when_dry():
     l0 = 0.01
-    x = _lattice_columns([12, 12, 12], l0)
-    drop = np.array([[0.015, 0.30], [0.015, 0.31]])  # a drop far above the column
-    assert water_level(np.vstack([x, drop]), np.array([0.015]), l0, 0.75 * l0, 2 * l0) == pytest.approx(0.12)
-    # only a jet above the floor at x = 0.5: dry
-    jet = np.array([[0.5, 0.05], [0.5, 0.06]])
-    assert water_level(np.vstack([x, jet]), np.array([0.5]), l0, 0.75 * l0, 2 * l0) == 0.0
-    # columns of different heights in the band: the highest surface connected to the floor
-    x2 = _lattice_columns([10, 14], l0)
-    assert water_level(x2, np.array([0.01]), l0, 0.75 * l0, 2 * l0) == pytest.approx(0.14)
+    body = _columns([12] * 6, l0)
+    drop = np.array([[0.025, 0.30], [0.025, 0.31]])  # a drop far above the body
+    assert LevelProbe("h", [0.025], l0).sample(_Particles(np.vstack([body, drop]))) == pytest.approx(0.12)
+    assert LevelProbe("h", [0.5], l0).sample(_Particles(np.vstack([body, drop]))) == 0.0  # dry floor
+    # a plunging jet: a wall of water 20 layers high at columns 4-5, an arm at layer 19 reaching out
+    # over columns 6-11, and 2 layers of water under it: an air pocket between. The gauge at column
+    # 9 sees the arm's top, 20 l0.
+    wall = _columns([20, 20], l0, x0=4 * l0)
+    arm = _columns([1] * 6, l0, x0=6 * l0, y0=19 * l0)
+    film = _columns([2] * 6, l0, x0=6 * l0)
+    x = np.vstack([_columns([12] * 4, l0), wall, arm, film])
+    assert LevelProbe("h", [9.5 * l0], l0).sample(_Particles(x)) == pytest.approx(20 * l0)
+    # the arm broken off (shifted up by 3 l0): a drop, not counted; the film is read
+    x2 = np.vstack([_columns([12] * 4, l0), wall, arm + [0, 3 * l0], film])
+    assert LevelProbe("h", [9.5 * l0], l0).sample(_Particles(x2)) == pytest.approx(2 * l0)
 
 
 def test_level_probe_3d_and_skips_non_fluid():
-    class P:
-        pass
-
     l0 = 0.02
     g = np.meshgrid(*[(np.arange(n) + 0.5) * l0 for n in (5, 5, 8)], indexing="ij")
-    p = P()
-    p.x = np.stack([a.ravel() for a in g], axis=1)
-    p.kind = np.full(len(p.x), FLUID, np.int8)
-    p.n_fluid = len(p.x)
+    p = _Particles(np.stack([a.ravel() for a in g], axis=1))
     pr = LevelProbe("h", [0.05, 0.04], l0)
     assert pr.sample(p) == pytest.approx(8 * l0)
     p.kind[p.x[:, 2] > 5 * l0] = WALL  # not fluid: not counted

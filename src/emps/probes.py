@@ -14,14 +14,13 @@ Front probe (m): the position of the surge front, measured from the inner face o
 (x = 0): the rightmost fluid particle of the largest cluster of fluid particles, two particles
 being linked when closer than 1.5 l0. Lone splash particles or detached drops do not count.
 
-Level probe (m): the water level at a horizontal position X (a wave gauge). The fluid particles
-whose horizontal distance to X is below 0.75 l0 (a band one or two lattice columns wide, never
-empty on the initial lattice) are sorted by height; starting from the tank floor (height 0), the
-column is followed upwards while consecutive heights are at most 2 l0 apart (an air gap thicker than
-one particle ends it). The level is the height of the top particle of that column plus l0/2 (the
-half spacing it stands for), so a block of N layers on the floor reads N l0 exactly. A band whose
-lowest particle is more than 2 l0 above the floor reads 0 (dry floor, only spray or a jet above).
-Drops and a plunging jet above an air layer do not count.
+Level probe (m): the water level at a horizontal position X (a wave gauge): the height of the
+highest particle of the main fluid body (the same largest cluster as the front probe's) whose
+horizontal distance to X is below 0.75 l0 (a band one or two lattice columns wide, never empty
+under standing water), plus l0/2 (the half spacing that particle stands for), so a block of N
+layers on the floor reads N l0 exactly. Detached drops and spray do not count; a jet still joined
+to the body does, also above an air pocket (as a gauge looking down at the first surface would see
+it). 0 when no particle of the main body is in the band (dry).
 """
 
 from __future__ import annotations
@@ -62,22 +61,33 @@ class PressureProbe:
         return max(0.0, float((w * p).sum() / w.sum()))
 
 
+def main_body(xf: np.ndarray, link: float) -> np.ndarray:
+    """Mask of the largest cluster of the points ``xf`` ``[n, d]``, two points being linked when
+    closer than ``link``."""
+    n = len(xf)
+    pairs = cKDTree(xf).query_pairs(link, output_type="ndarray")
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(g, directed=False)
+    return labels == np.bincount(labels).argmax()
+
+
+def _fluid(particles) -> np.ndarray:
+    return particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
+
+
 class FrontProbe:
     def __init__(self, name, l0, axis=0):
         self.name = name
         self.link = 1.5 * l0
         self.axis = axis
 
-    def sample(self, particles, tree=None, carriers=None) -> float:
-        xf = particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
+    def sample(self, particles, tree=None, carriers=None, main=None) -> float:
+        xf = _fluid(particles)
         if len(xf) == 0:
             return float("nan")
-        pairs = cKDTree(xf).query_pairs(self.link, output_type="ndarray")
-        n = len(xf)
-        g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-        _, labels = connected_components(g, directed=False)
-        biggest = np.bincount(labels).argmax()
-        return float(xf[labels == biggest, self.axis].max())
+        if main is None:
+            main = main_body(xf, self.link)
+        return float(xf[main, self.axis].max())
 
 
 class LevelProbe:
@@ -85,24 +95,24 @@ class LevelProbe:
         self.name = name
         self.point = np.asarray(point, dtype=np.float64)  # horizontal position, d - 1 components
         self.l0 = l0
+        self.link = 1.5 * l0  # as the front probe's
         self.band = 0.75 * l0
-        self.gap = 2.0 * l0
 
-    def sample(self, particles, tree=None, carriers=None) -> float:
-        return water_level(particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID],
-                           self.point, self.l0, self.band, self.gap)
+    def sample(self, particles, tree=None, carriers=None, main=None) -> float:
+        xf = _fluid(particles)
+        if len(xf) == 0:
+            return 0.0
+        if main is None:
+            main = main_body(xf, self.link)
+        return water_level(xf[main], self.point, self.l0, self.band)
 
 
-def water_level(xf: np.ndarray, point: np.ndarray, l0: float, band: float, gap: float) -> float:
-    """Level (m) of the fluid column on the floor at horizontal ``point`` from fluid positions
-    ``xf`` ``[n, d]`` (last axis vertical); see the module docstring."""
+def water_level(xf: np.ndarray, point: np.ndarray, l0: float, band: float) -> float:
+    """Level (m) at horizontal ``point`` of the fluid body ``xf`` ``[n, d]`` (last axis vertical):
+    the highest point within ``band`` horizontally, plus l0/2; 0 if none."""
     h = xf[:, :-1] - point
-    y = np.sort(xf[np.sqrt((h**2).sum(axis=1)) < band, -1])
-    if len(y) == 0 or y[0] > gap:
-        return 0.0
-    breaks = np.nonzero(np.diff(y) > gap)[0]
-    top = y[breaks[0]] if len(breaks) else y[-1]
-    return float(top + 0.5 * l0)
+    y = xf[np.sqrt((h**2).sum(axis=1)) < band, -1]
+    return float(y.max() + 0.5 * l0) if len(y) else 0.0
 
 
 class ProbeSet:
@@ -123,4 +133,11 @@ class ProbeSet:
     def sample(self, particles) -> list[float]:
         carriers = np.nonzero((particles.kind == FLUID) | (particles.kind == WALL))[0]
         tree = cKDTree(particles.x[carriers]) if any(isinstance(p, PressureProbe) for p in self.probes) else None
-        return [p.sample(particles, tree, carriers) for p in self.probes]
+        main = None  # the main fluid body, found once for all front and level probes
+        shaped = [p for p in self.probes if isinstance(p, FrontProbe | LevelProbe)]
+        if shaped:
+            xf = _fluid(particles)
+            if len(xf):
+                main = main_body(xf, shaped[0].link)
+        return [p.sample(particles, tree, carriers) if isinstance(p, PressureProbe) else p.sample(particles, main=main)
+                for p in self.probes]

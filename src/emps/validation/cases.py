@@ -243,7 +243,7 @@ def _two_cols(name):
 class Lobovsky(Validator):
     name = "lobovsky"
     title = "Lobovsky et al. (2014), H = 300 mm, in 2D: wall pressures and water levels"
-    key_metrics = ("P1_first_peak", "P1_impact_time", "H2_rms", "H4_rms")
+    key_metrics = ("P1_impact_time", "P1_first_peak", "P1_impulse", "H2_rms", "H4_rms")
 
     def metrics(self, rd):
         H, g, rho, s = _lob_scales(rd.case)

@@ -414,15 +414,21 @@ def sweep_plots(root: Path, variants, rows, pairs, validator) -> list[str]:
         ok = [rows[v.name] for v in variants if v.name in rows and rows[v.name]["status"] == "completed"]
         mets = [m for m in validator.key_metrics if any(r.get(m) is not None for r in ok)]
         if ok and mets:
+            from . import read_validation
+
+            refs = (read_validation(ok[0]["run_dir"]) or {}).get("metrics", {})
             fig, axes = plt.subplots(1, len(mets), figsize=(4.2 * len(mets), 3.6), dpi=110, squeeze=False)
             for ax, m in zip(axes[0], mets):
                 xs = [r[key] for r in ok if r.get(m) is not None]
                 ys = [r[m] for r in ok if r.get(m) is not None]
-                ax.plot(xs, ys, "o-")
+                ax.plot(xs, ys, "o-", label="simulation")
+                if refs.get(m, {}).get("reference") is not None:
+                    ax.axhline(refs[m]["reference"], color="k", ls="--", lw=1, label="reference")
+                    ax.legend(fontsize=8)
                 ax.set_xlabel(key)
                 ax.set_ylabel(m)
                 ax.grid(alpha=0.3)
-                if all(x > 0 for x in xs) and key.endswith("l0") and max(xs) / min(xs) > 3:
+                if all(x > 0 for x in xs) and max(xs) / min(xs) >= 10:
                     ax.set_xscale("log")
             fig.tight_layout()
             fname = f"metrics_vs_{key}.png"
