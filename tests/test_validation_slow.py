@@ -34,18 +34,23 @@ def test_hydrostatic_p_A_and_profile(tmp_path):
     assert m["profile_depth_rms"]["value"] < 0.03, m["profile_depth_rms"]
 
 
-def test_lobovsky_first_impact_on_p1_timing_and_impulse(tmp_path):
+@pytest.fixture(scope="module")
+def lobovsky(tmp_path_factory):
+    return validate("lobovsky", out=tmp_path_factory.mktemp("lobovsky"), overrides=QUIET).metrics
+
+
+def test_lobovsky_first_impact_on_p1_timing_and_impulse(lobovsky):
     """The 3 mm sensor: impact within 0.2 of t sqrt(g/H) of the experiment's (measured +0.10) and
     the impulse of the first impact within 15 % (measured -5.5 %)."""
-    m = validate("lobovsky", out=tmp_path, overrides=QUIET).metrics
+    m = lobovsky
     assert abs(m["P1_impact_time"]["error"]) < 0.2, m["P1_impact_time"]
     assert abs(m["P1_impulse"]["error"]) < 0.15, m["P1_impulse"]
 
 
 @pytest.mark.xfail(strict=True, reason="E-MPS acoustic spike at the impact: the P1 first peak is 2.8x the "
                    "experiment's (docs/validation.md); remove this mark when a solver change brings it within 30 %")
-def test_lobovsky_p1_first_peak_within_30_percent(tmp_path):
+def test_lobovsky_p1_first_peak_within_30_percent(lobovsky):
     """The issue's acceptance figure: the first-impact peak of P1 within 30 % of the experiment's
     (one realisation, 3.04)."""
-    m = validate("lobovsky", out=tmp_path, overrides=QUIET).metrics
+    m = lobovsky
     assert abs(m["P1_first_peak"]["error"]) < 0.30, m["P1_first_peak"]
