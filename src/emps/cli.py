@@ -1,7 +1,8 @@
-"""Command line: ``emps run``, ``emps cases``, ``emps wallfit``.
+"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``, ``emps wallfit``.
 
-Exit codes: 0 success, 1 the run went unstable or failed, 2 bad input (one line on stderr naming
-the key and what is wrong), 130 interrupted.
+Exit codes: 0 success, 1 the run went unstable or failed (an output could not be written), 2 bad
+input (one line on stderr naming the key and what is wrong), 130 interrupted by Ctrl-C (SIGINT),
+143 by SIGTERM (both after a checkpoint: ``emps run --resume DIR`` continues).
 """
 
 from __future__ import annotations
@@ -12,9 +13,14 @@ import sys
 from .config import CaseError
 
 
+def one_line(text: str) -> str:
+    """``text`` with every character that could break or hide a line (newlines, controls) escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"emps: error: {message}\n")
+        sys.stderr.write(f"emps: error: {one_line(message)}\n")
         raise SystemExit(2)
 
 
@@ -22,19 +28,39 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="emps", description="Explicit MPS solver for free-surface flow")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("run", help="run a case")
-    r.add_argument("case", help="built-in case name or path to a .toml case file")
+    r.add_argument("case", nargs="?", help="built-in case name or path to a .toml case file "
+                   "(with --resume: optional, and it must be the case of the run)")
     r.add_argument("--out", help="output folder (default runs/<case>)")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case key by its dotted name, e.g. --set time.end=0.5")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint "
+                   "(--set may change only time.end, time.max_steps, checkpoint.* and limits.*)")
     sub.add_parser("cases", help="list the built-in cases")
-    w = sub.add_parser("wallfit", help="fit the report's wall polynomials (eq 19, 21) to a multi-layer run")
-    w.add_argument("case", help="built-in case name or path to a .toml case file")
-    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+    v = sub.add_parser("validate", help="run a built-in case (or read a finished run) and compare it with experiment/theory")
+    v.add_argument("case", help="dambreak, koshizuka_oka, lobovsky, hydrostatic (or a case file of that name)")
+    v.add_argument("--out", help="output folder (default runs/<case>, or the --from folder)")
+    v.add_argument("--from", dest="from_run", metavar="RUN_DIR", help="validate this finished run instead of running")
+    v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case key by its dotted name")
-    w.add_argument("--time", type=float, default=None, help="simulated time to sample, s (default: min(time.end, 1))")
-    w.add_argument("--every", type=int, default=10, help="steps between samples (default 10)")
-    w.add_argument("--out", help="JSON file for wall.polynomial_file (default runs/<case>/wallfit.json)")
+    v.add_argument("--quiet", action="store_true", help="no progress bar, no metric lines")
+    w = sub.add_parser("sweep", help="run every combination of parameter values (local processes or a Dask cluster)")
+    w.add_argument("case", help="built-in case name or path to a .toml case file")
+    w.add_argument("--param", dest="params", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="a swept key and its values; several --param give every combination")
+    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case key in every variant")
+    w.add_argument("--out", help="sweep folder (default sweeps/<case>)")
+    w.add_argument("--workers", type=int, help="local worker processes (default: the number of cores)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    f = sub.add_parser("wallfit", help="fit the report's wall polynomials (eq 19, 21) to a multi-layer run")
+    f.add_argument("case", help="built-in case name or path to a .toml case file")
+    f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case key by its dotted name")
+    f.add_argument("--time", type=float, default=None, help="simulated time to sample, s (default: min(time.end, 1))")
+    f.add_argument("--every", type=int, default=10, help="steps between samples (default 10)")
+    f.add_argument("--out", help="JSON file for wall.polynomial_file (default runs/<case>/wallfit.json)")
     return p
 
 
@@ -48,33 +74,79 @@ def cmd_cases(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from pathlib import Path
+
+    from .checkpoint import CheckpointError
     from .config import load_case
     from .simulation import Simulation
 
-    case = load_case(args.case, args.overrides)
-    sim = Simulation(case)
+    if args.resume is not None:
+        if args.out is not None:
+            raise CaseError("--out: not with --resume (the run continues in its own folder)")
+        try:
+            sim = Simulation.from_checkpoint(args.resume, args.case, args.overrides)
+        except CheckpointError as e:
+            raise CaseError(f"--resume '{args.resume}': {e}") from None
+        out = Path(args.resume)
+    else:
+        if args.case is None:
+            raise CaseError("run: a case is needed (a built-in name or a .toml file), or --resume DIR")
+        case = load_case(args.case, args.overrides)
+        out = Path(args.out) if args.out is not None else Path("runs") / case.case.name
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise CaseError(f"--out '{out}': cannot create the folder: {e.strerror}") from None
+        sim = Simulation(case)
     try:
-        out = args.out
-        if out is not None:
-            from pathlib import Path
-
-            Path(out).mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise CaseError(f"--out '{args.out}': cannot create the folder: {e.strerror}") from None
-    res = sim.run(args.out, progress=not args.quiet)
+        res = sim.run(out, progress=not args.quiet)
+    except CheckpointError as e:
+        raise CaseError(f"--resume '{args.resume}': {e}") from None
     s = res.summary
     if res.status == "unstable":
-        sys.stderr.write(f"emps: run unstable: {s['message']}\nemps: outputs kept in {res.out}\n")
-        return 1
-    if res.status == "interrupted":
-        sys.stderr.write(f"emps: {s['message']}; outputs kept in {res.out}\n")
-        return 130
-    if not args.quiet:
+        sys.stderr.write(f"emps: run unstable: {one_line(s['message'])}\nemps: outputs kept in {one_line(res.out)}\n")
+    elif res.status == "failed":
+        sys.stderr.write(f"emps: run failed: {one_line(s['message'])}\nemps: outputs kept in {one_line(res.out)}\n")
+    elif res.status == "interrupted":
+        sys.stderr.write(f"emps: {one_line(s['message'])}; outputs kept in {one_line(res.out)}\n")
+    elif not args.quiet:
         print(f"{s['case']}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
               f"{s['n_fluid']} fluid + {s['n_wall']} wall + {s['n_dummy']} dummy particles, "
               f"loop {s['wall_time_s']:.2f} s, compile {s['compile_time_s']:.2f} s, "
               f"{s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s, {s['n_out']} out -> {res.out}")
-    return 0
+        if s["message"]:
+            print(f"emps: {s['message']}")
+    return res.exit_code
+
+
+def cmd_validate(args) -> int:
+    from .validation import validate
+
+    res = validate(args.case, out=args.out, from_run=args.from_run, overrides=args.overrides, progress=not args.quiet)
+    if not args.quiet:
+        for k, m in res.metrics.items():
+            ref = f" (reference {m['reference']:.4g})" if m.get("reference") is not None else ""
+            ok = "" if "pass" not in m else ("  ok" if m["pass"] else f"  FAILS the bound {m['bound']:g}")
+            val = "n/a" if m["value"] is None else f"{m['value']:.4g}"
+            print(f"{k:28s} {val} {m['unit'] if m['unit'] != '1' else ''}{ref}{ok}")
+        print(f"{res.case}: run {res.status}; validation.json and report.md -> {res.out}")
+    if res.status == "unstable":
+        sys.stderr.write(f"emps: the run went unstable; metrics cover the part that ran ({res.out})\n")
+        return 1
+    return 0 if res.status == "completed" else 130
+
+
+def cmd_sweep(args) -> int:
+    from .validation.sweep import sweep
+
+    res = sweep(args.case, args.params, args.overrides, out=args.out, workers=args.workers, scheduler=args.scheduler,
+                progress=not args.quiet)
+    bad = [r for r in res.rows if r["status"] != "completed"]
+    if not args.quiet:
+        print(f"{len(res.rows)} variants ({len(res.rows) - len(res.ran)} resumed, {len(bad)} not completed) -> {res.csv}")
+    for r in bad:
+        sys.stderr.write(f"emps: variant {r['variant']}: {r['status']}: {r['message']}\n")
+    return 1 if bad else 0
 
 
 def cmd_wallfit(args) -> int:
@@ -89,10 +161,18 @@ def main(argv=None) -> int:
         _parser().print_help()
         return 2
     try:
-        return {"run": cmd_run, "cases": cmd_cases, "wallfit": cmd_wallfit}[args.command](args)
+        return {"run": cmd_run, "cases": cmd_cases, "validate": cmd_validate, "sweep": cmd_sweep,
+                "wallfit": cmd_wallfit}[args.command](args)
     except CaseError as e:
-        sys.stderr.write(f"emps: error: {e}\n")
+        sys.stderr.write(f"emps: error: {one_line(e)}\n")
         return 2
+    except KeyboardInterrupt:  # before the run's own handler was in place (or a second Ctrl-C)
+        sys.stderr.write("emps: interrupted\n")
+        return 130
+    except MemoryError:
+        sys.stderr.write("emps: error: out of memory (the estimate before the run was too low; "
+                         "set limits.max_memory_gb lower or use a coarser resolution.l0)\n")
+        return 1
 
 
 if __name__ == "__main__":
