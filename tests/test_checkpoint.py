@@ -195,11 +195,13 @@ def test_unstable_run_writes_last_outputs_and_a_final_checkpoint(tmp_path):
 def test_nan_stops_the_run_naming_step_particle_and_neighbourhood(tmp_path, monkeypatch):
     sim = emps.Simulation(emps.load_case("dambreak", SMALL))
     step = sim.step
+    slot = [40]
 
     def step_with_nan(dt):  # particle 40 gets a NaN velocity at step 30
         umax = step(dt)
         if sim.steps == 30:
-            sim.particles.u[40, 0] = np.nan
+            slot[0] = sim.particles.slots_in_input_order()[40]  # the engine re-sorts the fluid
+            sim.particles.u[slot[0], 0] = np.nan
             sim.umax = float("nan")  # what correct() returns when a speed is NaN
         return sim.umax
 
@@ -210,7 +212,7 @@ def test_nan_stops_the_run_naming_step_particle_and_neighbourhood(tmp_path, monk
     assert m.startswith("step 30 (t = ") and "fluid particle 40 at (" in m and "NaN velocity" in m
     assert "particles within re (" in m and "nearest: " in m
     ck = final_state(tmp_path)
-    assert ck.steps == 30 and np.isnan(ck.arrays["u"][40, 0])
+    assert ck.steps == 30 and np.isnan(ck.arrays["u"][slot[0], 0])
     assert (tmp_path / "vtu" / "particles_00001.vtu").exists()  # the last output, beside the one at t = 0
     assert (tmp_path / "snapshots" / "snapshot_0001.png").exists()
 
@@ -222,7 +224,7 @@ def test_nan_position_is_unstable_not_a_particle_out(tmp_path, monkeypatch):
     def step_with_nan(dt):
         umax = step(dt)
         if sim.steps == 12:
-            sim.particles.x[7] = np.nan
+            sim.particles.x[sim.particles.slots_in_input_order()[7]] = np.nan  # the engine re-sorts the fluid
         return umax
 
     monkeypatch.setattr(sim, "step", step_with_nan)

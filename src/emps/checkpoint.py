@@ -10,6 +10,10 @@ reads, so that a run resumed from it computes exactly what the uninterrupted run
   counters. The lists themselves are not stored (they are the biggest array of a run); they are
   rebuilt from the reference positions, which is the same deterministic computation that made them,
   and checked against a CRC-32 of the original lists;
+- with the fast engine (``emps.engine``) instead: the slot order of the particles (``ids``; the
+  engine re-sorts the fluid by cell), its second position/velocity buffer, reference positions,
+  neighbour lists (padded rows, stored as they are: rebuilding them would re-sort the fluid) and
+  its whole float/int state (time, step, umax, steps since the build, build counters, ...);
 - the output events (next probe, VTU and picture), every probe row so far, the VTU times, the
   particles that left the domain, the step-size extremes and the accumulated timings.
 
@@ -105,15 +109,22 @@ def _savez(f, arrays: dict[str, np.ndarray]) -> None:
 
 def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
     """Write the state of ``sim`` and ``loop`` as a new checkpoint; returns its path."""
-    p, nl = sim.particles, sim.neighbours
+    p, nl, eng = sim.particles, sim.neighbours, sim.engine
     d = p.dim
     log = sim.out_log
+    if eng is None:
+        lists = {"steps_since": nl.steps_since, "builds": nl.builds, "early_builds": nl.early_builds,
+                 "nbr_len": int(len(nl.nbr)), "nbr_crc": _crc(nl.nbr), "nbr_off_crc": _crc(nl.nbr_off)}
+    else:
+        from .engine import J_SINCE
+
+        lists = {"engine": True, "stride": int(eng.stride), "steps_since": int(eng.si[J_SINCE]),
+                 "builds": eng.builds, "early_builds": eng.early_builds}
     meta = {
         "format": FORMAT, "emps_version": __version__, "parameters": resolved(sim.case),
         "t": sim.t, "steps": sim.steps, "umax": float(sim.umax),
         "n_total": p.n_total, "n_fluid": p.n_fluid, "dim": d,
-        "neighbours": {"steps_since": nl.steps_since, "builds": nl.builds, "early_builds": nl.early_builds,
-                       "nbr_len": int(len(nl.nbr)), "nbr_crc": _crc(nl.nbr), "nbr_off_crc": _crc(nl.nbr_off)},
+        "neighbours": lists,
         "counts": loop.counts, "dt_min": loop.dt_min, "dt_max": loop.dt_max,
         "loop_s": loop.loop_s, "output_s": loop.output_s, "compile_s": loop.compile_s,
         "checkpoint_s": loop.checkpoint_s, "resumed_at": loop.resumed_at, "out_logged": loop.out_logged,
@@ -122,7 +133,7 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
     arrays = {
         "meta": np.array(json.dumps(meta)),
         "x": p.x, "u": p.u, "kind": p.kind, "pressure": p.pressure, "number_density": p.number_density,
-        "x_ref": nl.x_ref,
+        "x_ref": nl.x_ref if eng is None else eng.Xref,
         "probe_rows": np.array(loop.rows, dtype=np.float64).reshape(-1, n_cols),
         "pvd_times": np.array(loop.pvd_times, dtype=np.float64),
         "out_particle": np.array([e["particle"] for e in log], dtype=np.int64),
@@ -130,6 +141,9 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
         "out_t": np.array([e["t"] for e in log], dtype=np.float64),
         "out_position": np.array([e["position"] for e in log], dtype=np.float64).reshape(-1, d),
     }
+    if eng is not None:
+        arrays.update({"ids": p.ids, "engine_x2": eng.X2, "engine_u2": eng.U2, "engine_nbr": eng.nbr,
+                       "engine_cnt": eng.cnt, "engine_st": eng.st, "engine_si": eng.si})
     target = Path(folder) / FOLDER
     target.mkdir(parents=True, exist_ok=True)
     path = target / f"step_{sim.steps:010d}.npz"
@@ -226,10 +240,56 @@ def restore(sim, ck: Checkpoint) -> LoopState:
     p.kind[:] = a["kind"]
     p.pressure[:] = a["pressure"]
     p.number_density[:] = a["number_density"]
-    sim.t, sim.steps, sim.umax = float(m["t"]), int(m["steps"]), float(m["umax"])
     d = p.dim
     sim.out_log = [{"particle": int(i), "t": float(t), "step": int(s), "position": [float(v) for v in pos]}
                    for i, t, s, pos in zip(a["out_particle"], a["out_t"], a["out_step"], a["out_position"].reshape(-1, d))]
+    nm = m["neighbours"]
+    eng = sim.engine
+    if bool(nm.get("engine")) != (eng is not None):
+        raise CheckpointError(f"{ck.path}: written by the {'fast engine' if nm.get('engine') else 'reference step'}, "
+                              f"this run uses the {'fast engine' if eng is not None else 'reference step'}")
+    if eng is not None:
+        _restore_engine(sim, ck)
+    else:
+        sim.t, sim.steps, sim.umax = float(m["t"]), int(m["steps"]), float(m["umax"])
+        _restore_lists(sim, ck)
+    n_cols = 1 + len(sim.probes.names)
+    rows = a["probe_rows"].reshape(-1, n_cols)
+    return LoopState(
+        counts={k: int(v) for k, v in m["counts"].items()},
+        rows=[[float(v) for v in r] for r in rows],
+        pvd_times=[float(t) for t in a["pvd_times"]],
+        dt_min=float(m["dt_min"]), dt_max=float(m["dt_max"]),
+        loop_s=m["loop_s"], output_s=m["output_s"], compile_s=m["compile_s"], checkpoint_s=m["checkpoint_s"],
+        resumed_at=list(m["resumed_at"]) + [sim.steps], out_logged=len(sim.out_log),
+    )
+
+
+def _restore_engine(sim, ck: Checkpoint) -> None:
+    """The fast engine's state as saved: slot order, buffers, lists and counters, bit for bit."""
+    from .engine import I_STRIDE
+
+    a, eng, p = ck.arrays, sim.engine, sim.particles
+    stride = int(ck.meta["neighbours"]["stride"])
+    if a["engine_nbr"].shape != (p.n_list * stride,) or a["engine_cnt"].shape != eng.cnt.shape or \
+            a["engine_x2"].shape != eng.X2.shape or a["engine_si"].shape != eng.si.shape:
+        raise CheckpointError(f"{ck.path}: the engine arrays do not fit this case")
+    p.ids[:] = a["ids"]
+    eng.X2[...] = a["engine_x2"]
+    eng.U2[...] = a["engine_u2"]
+    eng.Xref[...] = a["x_ref"]
+    eng.stride = stride
+    eng.ip[I_STRIDE] = stride
+    eng.nbr = np.array(a["engine_nbr"], dtype=np.int32)
+    eng.cnt[...] = a["engine_cnt"]
+    eng.st[:] = a["engine_st"]
+    eng.si[:] = a["engine_si"]
+    eng.lists_valid = True
+
+
+def _restore_lists(sim, ck: Checkpoint) -> None:
+    m, a = ck.meta, ck.arrays
+    p, nl = sim.particles, sim.neighbours
     # Rebuild the lists as they were built: from the reference positions, with the kinds of that
     # moment (particles that left since the build were still fluid then).
     nm = m["neighbours"]
@@ -245,16 +305,6 @@ def restore(sim, ck: Checkpoint) -> LoopState:
         raise CheckpointError(f"{ck.path}: the neighbour lists rebuilt from the checkpoint differ from the "
                               "saved ones; this checkpoint cannot be resumed exactly")
     nl.steps_since, nl.builds, nl.early_builds = nm["steps_since"], nm["builds"], nm["early_builds"]
-    n_cols = 1 + len(sim.probes.names)
-    rows = a["probe_rows"].reshape(-1, n_cols)
-    return LoopState(
-        counts={k: int(v) for k, v in m["counts"].items()},
-        rows=[[float(v) for v in r] for r in rows],
-        pvd_times=[float(t) for t in a["pvd_times"]],
-        dt_min=float(m["dt_min"]), dt_max=float(m["dt_max"]),
-        loop_s=m["loop_s"], output_s=m["output_s"], compile_s=m["compile_s"], checkpoint_s=m["checkpoint_s"],
-        resumed_at=list(m["resumed_at"]) + [sim.steps], out_logged=len(sim.out_log),
-    )
 
 
 class Policy:

@@ -80,7 +80,8 @@ class RunLoop:
         compile_s = sim.compile()
         if resume is None:
             checkpoint.clear(out)
-            sim.neighbours.build(p.x, p.kind)
+            if sim.engine is None:  # the engine builds its lists (and re-sorts the fluid) itself
+                sim.neighbours.build(p.x, p.kind)
             p.number_density[: p.n_fluid] = sim._initial_density()
             self.loop = checkpoint.LoopState(counts={k: 0 for k in self.events})
         else:
@@ -132,14 +133,16 @@ class RunLoop:
                     _guarded("probes.csv", self.probe_csv.row, row)
                     loop.rows.append(row)
                 elif k == "vtu":
-                    act = p.kind != OUT
+                    act = p.slots_in_input_order()  # files list particles in their original order
+                    act = act[p.kind[act] != OUT]
                     _guarded(f"vtu/particles_{len(self.pvd.entries):05d}.vtu", self.pvd.write, sim.t, p.x[act],
                              {"velocity": p.u[act], "pressure": p.pressure[act],
                               "number_density": p.number_density[act], "kind": p.kind[act]})
                     loop.pvd_times.append(sim.t)
                 elif k == "snapshot":
                     name = f"snapshots/snapshot_{loop.counts['snapshot']:04d}.png"
-                    _guarded(name, write_snapshot, self.out / name, p, sim.t, sim.l0, self.pmax, sim.case.case.name)
+                    _guarded(name, write_snapshot, self.out / name, p.in_input_order(), sim.t, sim.l0, self.pmax,
+                             sim.case.case.name)
                 if advance:
                     loop.counts[k] = int(math.floor(sim.t / self.events[k] * (1 + 1e-12))) + 1
         finally:
@@ -172,6 +175,8 @@ class RunLoop:
         sim, loop, events = self.sim, self.loop, self.events
         self.emit(self.due())  # the outputs at t = 0, or those a failed write left pending
         steps0, t_bar, c0 = sim.steps, sim.t, time.perf_counter()
+        if sim.engine is not None and "step" not in vars(sim):  # (a test may hook ``step``: then one at a time)
+            return self._engine_steps(bar, steps0, t_bar, c0)
         while self._running() and self.stop.signum is None:
             dt = sim.timestep(sim.umax)
             nxt = min([loop.counts[k] * events[k] for k in events] + [self.t_end])
@@ -185,6 +190,38 @@ class RunLoop:
             try:
                 sim.check()
             finally:
+                self.log_out()
+            ready = self.due()
+            if ready:
+                self.emit(ready)
+                if bar is not None:
+                    bar.update(sim.t - t_bar)
+                    t_bar = sim.t
+                    bar.set_postfix_str(f"{(sim.steps - steps0) / max(time.perf_counter() - c0, 1e-9):.0f} steps/s")
+            if self.policy.due(sim.steps):
+                self.save_checkpoint()
+
+    def _engine_steps(self, bar, steps0, t_bar, c0) -> None:
+        """The same loop with the fast engine: many steps per compiled call, up to the next
+        output time (the step that reaches it is shortened to land on it, as above), the next
+        checkpoint step or ``time.max_steps``; the engine takes out particles that leave the
+        domain itself (logged by ``Simulation.advance_engine``)."""
+        sim, loop, events = self.sim, self.loop, self.events
+        st = sim.engine.st
+        every = self.policy.every_steps
+        while self._running() and self.stop.signum is None:
+            nxt = min([loop.counts[k] * events[k] for k in events] + [self.t_end])
+            n = 2**62
+            if every:
+                n = every - sim.steps % every
+            if self.max_steps:
+                n = min(n, self.max_steps - sim.steps)
+            try:
+                sim.advance_engine(nxt, max_steps=n)
+                sim.check()
+            finally:
+                if sim.steps:
+                    loop.dt_min, loop.dt_max = min(loop.dt_min, float(st[3])), max(loop.dt_max, float(st[4]))
                 self.log_out()
             ready = self.due()
             if ready:
@@ -295,7 +332,8 @@ class RunLoop:
                 "n0_density": sim.c_n.n0, "n0_gradient": sim.c_g.n0, "n0_laplacian": sim.c_l.n0,
                 "lambda0_m2": sim.c_l.lambda0 * sim.l0**2,
                 "pressure": sim.pressure_model.describe(), "wall": sim.wall.describe(),
-                "neighbour_builds": sim.neighbours.builds, "neighbour_early_builds": sim.neighbours.early_builds,
+                "neighbour_builds": sim.list_builds[0], "neighbour_early_builds": sim.list_builds[1],
+                "engine": sim.engine is not None,
                 "max_velocity_bound_m_s": sim.max_velocity,
             },
             "particles_out": sim.out_log,
