@@ -50,7 +50,7 @@ def main(argv=None):
                                   "kernel.radius_laplacian": r})
     sim = Simulation(case)
     sim.compile()
-    sim._advance_engine(np.inf, max_steps=200)
+    sim.advance_engine(np.inf, max_steps=200)
     eng = sim.engine
     p = sim.particles
     n_act = int(eng.si[E.J_NACT])

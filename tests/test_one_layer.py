@@ -42,10 +42,11 @@ def _tank_case(dim, l0=0.012, **over):
 
 
 def _pair(dim, **over):
-    """(multi-layer Simulation, one-layer Simulation) of the same case, lists built."""
+    """(multi-layer Simulation, one-layer Simulation) of the same case, lists built; both on the
+    reference step (the fast engine would re-sort the multi-layer fluid by cell)."""
     sims = []
     for model in ("particles", "one-layer"):
-        sim = Simulation(_tank_case(dim, **{"wall.model": model, **over}))
+        sim = Simulation(_tank_case(dim, **{"wall.model": model, **over}), engine=False)
         sim.neighbours.build(sim.particles.x, sim.particles.kind)
         sims.append(sim)
     return sims

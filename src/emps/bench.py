@@ -54,10 +54,10 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     compile_s = time.perf_counter() - t0
     tracemalloc.start()  # from here: what one simulation of this size allocates
     sim = Simulation(case)
-    sim._advance_engine(math.inf, max_steps=warmup)
+    sim.advance_engine(math.inf, max_steps=warmup)
     b0 = sim.engine.builds
     t0 = time.perf_counter()
-    sim._advance_engine(math.inf, max_steps=steps)
+    sim.advance_engine(math.inf, max_steps=steps)
     loop_s = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()

@@ -50,7 +50,9 @@ class PressureProbe:
             idx = np.nonzero(m)[0]
         if len(idx) == 0:
             return 0.0
-        idx = idx[np.argsort(particles.ids[idx], kind="stable")]  # sum in the original order
+        ids = getattr(particles, "ids", None)  # (frames read back from VTU files are in that order already)
+        if ids is not None:
+            idx = idx[np.argsort(ids[idx], kind="stable")]  # sum in the original order
         dx = x[idx] - self.point
         r = np.sqrt((dx**2).sum(axis=1))
         keep = r < self.radius

@@ -32,7 +32,7 @@ from . import __version__, checkpoint
 from .config import resolved
 from .interrupt import StopRequest
 from .io.files import CsvWriter, LineWriter, write_json
-from .io.snapshots import write_snapshot
+from .io.snapshots import SnapshotWriter
 from .io.vtu import PvdWriter
 from .particles import OUT
 
@@ -68,6 +68,7 @@ class RunLoop:
         fluid_top = p.x[: p.n_fluid, -1].max() + 0.5 * sim.l0 if p.n_fluid else sim.l0
         self.pmax = case.fluid.density * float(np.linalg.norm(sim.g)) * fluid_top
         self.writers: list = []
+        self.snaps = SnapshotWriter(sim.l0, self.pmax, case.case.name)  # one figure for all pictures
         self.pvd = None
         self.run_log = None
         self.stop = StopRequest()
@@ -141,8 +142,7 @@ class RunLoop:
                     loop.pvd_times.append(sim.t)
                 elif k == "snapshot":
                     name = f"snapshots/snapshot_{loop.counts['snapshot']:04d}.png"
-                    _guarded(name, write_snapshot, self.out / name, p.in_input_order(), sim.t, sim.l0, self.pmax,
-                             sim.case.case.name)
+                    _guarded(name, self.snaps.write, self.out / name, p.in_input_order(), sim.t)
                 if advance:
                     loop.counts[k] = int(math.floor(sim.t / self.events[k] * (1 + 1e-12))) + 1
         finally:
@@ -309,6 +309,7 @@ class RunLoop:
             pass
         for w in self.writers:
             w.close()
+        self.snaps.close()
         return self._finish(status, message, files)
 
     def _finish(self, status: str, message: str, files) -> RunResult:
