@@ -246,8 +246,9 @@ def restore(sim, ck: Checkpoint) -> LoopState:
     nm = m["neighbours"]
     eng = sim.engine
     if bool(nm.get("engine")) != (eng is not None):
-        raise CheckpointError(f"{ck.path}: written by the {'fast engine' if nm.get('engine') else 'reference step'}, "
-                              f"this run uses the {'fast engine' if eng is not None else 'reference step'}")
+        raise CaseError(f"--resume: checkpoint {ck.path} was written by the "
+                        f"{'fast engine' if nm.get('engine') else 'reference step'}, this run uses the "
+                        f"{'fast engine' if eng is not None else 'reference step'} (a run of an older emps?)")
     if eng is not None:
         _restore_engine(sim, ck)
     else:
