@@ -1,4 +1,4 @@
-"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``, ``emps wallfit``.
+"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``, ``emps wallfit``, ``emps bench``.
 
 Exit codes: 0 success, 1 the run went unstable or failed (an output could not be written), 2 bad
 input (one line on stderr naming the key and what is wrong), 130 interrupted by Ctrl-C (SIGINT),
@@ -61,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--time", type=float, default=None, help="simulated time to sample, s (default: min(time.end, 1))")
     f.add_argument("--every", type=int, default=10, help="steps between samples (default 10)")
     f.add_argument("--out", help="JSON file for wall.polynomial_file (default runs/<case>/wallfit.json)")
+    from .bench import add_arguments
+
+    add_arguments(sub.add_parser("bench", help="time the dam break at several sizes, radii and thread counts"))
     return p
 
 
@@ -155,6 +158,12 @@ def cmd_wallfit(args) -> int:
     return wallfit_command(args)
 
 
+def cmd_bench(args) -> int:
+    from .bench import main_bench
+
+    return main_bench(args)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command is None:
@@ -162,7 +171,7 @@ def main(argv=None) -> int:
         return 2
     try:
         return {"run": cmd_run, "cases": cmd_cases, "validate": cmd_validate, "sweep": cmd_sweep,
-                "wallfit": cmd_wallfit}[args.command](args)
+                "wallfit": cmd_wallfit, "bench": cmd_bench}[args.command](args)
     except CaseError as e:
         sys.stderr.write(f"emps: error: {one_line(e)}\n")
         return 2

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import Case
+from .engine import J_CLAMPED, J_NACT, LEFT_DOMAIN, UNSTABLE, Engine
 from .geometry import domain_bounds, fluid_particles
 from .kernel import LatticeConstants
 from .neighbours import NeighbourList, build_verlet, max_displacement
@@ -25,6 +26,7 @@ from .probes import ProbeSet
 from .stepper import TimeStep, correct, mark_out, predict
 from .walls import WALL_MODELS
 from .walls.one_layer import add_virtual_density
+from .walls.terms import WALL_TERMS
 
 
 class RunUnstable(RuntimeError):
@@ -57,9 +59,14 @@ class RunResult:
 
 
 class Simulation:
-    """Particles, operators and models of one case, ready to run."""
+    """Particles, operators and models of one case, ready to run.
 
-    def __init__(self, case: Case):
+    The time loop runs in the fast engine (``emps.engine``: fused passes, many steps per compiled
+    call, fluid re-sorted by cell) when the wall model has engine terms (``walls.terms``: the
+    multi-layer particle wall), else, or with ``engine=False``, in the reference two-stage step
+    of ``stepper`` (one step per call; the one-layer wall)."""
+
+    def __init__(self, case: Case, engine: bool = True):
         from .resources import check_memory
 
         check_memory(case)  # refuse a case too big for the machine before any array exists
@@ -102,14 +109,55 @@ class Simulation:
         self._nstar = np.zeros(p.n_fluid)
         self._p_prm = self.pressure_model.kernel_params()
         self.wall_terms = self.wall.stepper_terms(self)
-        self.t = 0.0
-        self.steps = 0
-        self.umax = 0.0
+        self._t, self._steps, self._umax = 0.0, 0, 0.0
         self.out_log: list[dict] = []
+        use = engine and (getattr(self.wall, "engine_code", None) is not None or case.wall.model in WALL_TERMS)
+        self.engine = Engine(self) if use else None
+
+    # time, step count and largest speed live in the engine's state when there is one
+    @property
+    def t(self) -> float:
+        return self.engine.t if self.engine is not None else self._t
+
+    @t.setter
+    def t(self, v: float) -> None:
+        if self.engine is not None:
+            self.engine.st[0] = v
+        self._t = v
+
+    @property
+    def steps(self) -> int:
+        return self.engine.steps if self.engine is not None else self._steps
+
+    @steps.setter
+    def steps(self, v: int) -> None:
+        if self.engine is not None:
+            self.engine.si[0] = v
+        self._steps = v
+
+    @property
+    def umax(self) -> float:
+        return self.engine.umax if self.engine is not None else self._umax
+
+    @umax.setter
+    def umax(self, v: float) -> None:
+        if self.engine is not None:
+            self.engine.st[2] = v
+        self._umax = v
+
+    @property
+    def list_builds(self) -> tuple[int, int]:
+        """(neighbour-list builds, early builds) of the engine or the reference lists."""
+        nl = self.engine if self.engine is not None else self.neighbours
+        return nl.builds, nl.early_builds
 
     # -- one step ---------------------------------------------------------------------------
     def step(self, dt: float) -> float:
-        """Advance by dt (s); returns the largest fluid speed (m/s)."""
+        """Advance by dt (s); returns the largest fluid speed (m/s). With the engine, fluid
+        particles that leave the domain are taken out (and logged) at once."""
+        if self.engine is not None:
+            self.advance_engine(math.inf, max_steps=1, dt=dt, raise_unstable=False)
+            return self.umax
         p, nl, case = self.particles, self.neighbours, self.case
         nl.ensure(p.x, p.kind, new_step=True)
         predict(p.x, p.u, p.kind, nl.nbr_off, nl.nbr, self.re_l, self.lap_coef, self.lap_model,
@@ -125,9 +173,49 @@ class Simulation:
         self.umax = umax
         return umax
 
+    def advance_engine(self, t_stop: float, max_steps: int = 2**62, dt: float = 0.0, raise_unstable: bool = True) -> None:
+        """Run the engine to ``t_stop`` (or ``max_steps`` steps): particles that leave the domain
+        are logged and the lists rebuilt; an unstable run raises ``RunUnstable``. Compiled calls
+        are kept to about 2 million particle-steps each; ``self.stop`` (the run loop's signal
+        flag, if any) is looked at between calls, so that Ctrl-C is seen within a second."""
+        eng = self.engine
+        s0 = self.steps
+        chunk = max(1, 2_000_000 // max(1, self.particles.n_total))
+        while True:
+            left = max_steps - (self.steps - s0)
+            if left <= 0:
+                return
+            stop = getattr(self, "stop", None)
+            if stop is not None and stop.signum is not None and self.steps > s0:
+                return
+            reason = eng.advance(t_stop, max_steps=min(left, chunk), dt=dt)
+            if reason == UNSTABLE:
+                if raise_unstable:
+                    self.check()
+                return
+            if reason == LEFT_DOMAIN:
+                self._log_out(np.nonzero(eng.outflag[: eng.si[J_NACT]])[0])
+                eng.rebuild(early=True)
+            if eng.si[J_CLAMPED]:  # the last step was shortened to land on t_stop
+                return
+
+    def _log_out(self, gone) -> None:
+        p = self.particles
+        for i in gone:
+            self.out_log.append({"particle": int(p.ids[i]), "t": self.t, "step": self.steps,
+                                 "position": [float(v) for v in p.x[i]]})
+        if len(gone) and p.n_out > self.case.stability.max_out_fraction * p.n_fluid:
+            raise RunUnstable(f"{p.n_out} of {p.n_fluid} fluid particles left the domain (limit "
+                              f"{self.case.stability.max_out_fraction:.0%}); last: {self._describe_particle(int(gone[-1]), 'left the domain')}")
+
     def compile(self) -> float:
         """Compile (or load from cache) every kernel on a throw-away copy; returns seconds."""
         t0 = time.perf_counter()
+        if self.engine is not None:
+            scratch = Simulation(self.case)
+            scratch.advance_engine(math.inf, max_steps=2, dt=1e-9, raise_unstable=False)
+            scratch._initial_density()
+            return time.perf_counter() - t0
         saved = (self.particles.x.copy(), self.particles.u.copy(), self.particles.kind.copy(),
                  self.particles.pressure.copy(), self.particles.number_density.copy(), self.t, self.steps)
         nl = self.neighbours
@@ -152,6 +240,12 @@ class Simulation:
             i = int(bad[0]) if len(bad) else int(np.nanargmax(speed))
             raise RunUnstable(self._describe_particle(i, "NaN velocity" if not math.isfinite(speed[i]) else
                                                       f"speed {speed[i]:.3g} m/s above the bound {self.max_velocity:.3g} m/s"))
+        if self.engine is not None:  # the engine takes particles out itself; a NaN position is no way out
+            nf = p.n_fluid
+            bad = np.nonzero((p.kind[:nf] == FLUID) & ~np.isfinite(p.x[:nf]).all(axis=1))[0]
+            if len(bad):
+                raise RunUnstable(self._describe_particle(int(bad[0]), "NaN position"))
+            return
         gone = mark_out(p.x, p.kind, self.lo, self.hi, p.n_fluid)
         blown = [int(i) for i in gone if not np.all(np.isfinite(p.x[i]))]
         if blown:  # not particles that left: particles that blew up
@@ -172,7 +266,7 @@ class Simulation:
         p = self.particles
         x = p.x[i]
         pos = ", ".join(f"{v:.4g}" for v in x)
-        head = f"step {self.steps} (t = {self.t:.5g} s): fluid particle {i} at ({pos}) m: {what}; "
+        head = f"step {self.steps} (t = {self.t:.5g} s): fluid particle {p.ids[i]} at ({pos}) m: {what}; "
         tail = (f"pressure {p.pressure[i]:.4g} Pa, number density {p.number_density[i]:.4g} "
                 f"(n0 = {self.c_n.n0:.4g})")
         if not np.all(np.isfinite(x)):
@@ -187,7 +281,7 @@ class Simulation:
         j = int(np.argmin(r))
         if math.isfinite(r[j]):
             sj = float(np.sqrt((p.u[j] ** 2).sum()))
-            near = (f"nearest: {KIND_NAMES[int(p.kind[j])]} particle {j} at {r[j]:.3g} m "
+            near = (f"nearest: {KIND_NAMES[int(p.kind[j])]} particle {p.ids[j]} at {r[j]:.3g} m "
                     f"({r[j] / self.l0:.2f} l0) moving at {sj:.3g} m/s")
         else:
             near = "no other particle"
@@ -225,6 +319,8 @@ class Simulation:
     def _initial_density(self) -> np.ndarray:
         from .operators import number_density
 
+        if self.engine is not None:
+            return self.engine.number_density()
         out = np.zeros(self.particles.n_fluid)
         number_density(self.particles.x, self.particles.kind, self.neighbours.nbr_off, self.neighbours.nbr, self.re_n,
                        self.particles.n_fluid, out)
