@@ -480,3 +480,17 @@ def test_dam_break_never_loses_a_particle_through_a_wall(l0, tmp_path):
     _walls_hold(res, [0.864, 0.48])
     e = front_error(res.probes["t"], res.probes["front"], 0.216, 9.8)
     assert e["rms_Z"] < 0.091 + 0.05, e
+
+
+def test_one_layer_run_resumed_is_bit_identical(tmp_path):
+    """A one-layer run stopped and resumed from its checkpoint goes on exactly as in one go
+    (the wall functions hold no state; their diagnostics travel in the checkpoint)."""
+    over = {"resolution.l0": 0.024, "time.end": 0.5, "wall.model": "one-layer", **QUIET}
+    ref = emps.run("dambreak", out=tmp_path / "ref", overrides=over)
+    emps.run("dambreak", out=tmp_path / "split", overrides={**over, "time.end": 0.25})
+    res = emps.resume(tmp_path / "split", overrides={"time.end": 0.5})
+    assert res.status == "completed" and res.summary["resumed_at_steps"]
+    for k in ref.probes:
+        assert np.array_equal(ref.probes[k], res.probes[k]), k
+    assert ref.summary["derived"]["wall"] == res.summary["derived"]["wall"]
+    assert ref.summary["derived"]["wall"]["impermeability_activations"] > 0  # the impact happened

@@ -11,7 +11,8 @@ reads, so that a run resumed from it computes exactly what the uninterrupted run
   rebuilt from the reference positions, which is the same deterministic computation that made them,
   and checked against a CRC-32 of the original lists;
 - the output events (next probe, VTU and picture), every probe row so far, the VTU times, the
-  particles that left the domain, the step-size extremes and the accumulated timings.
+  particles that left the domain, the step-size extremes and the accumulated timings;
+- the wall model's diagnostics (one-layer wall: closest approach, impermeability activations).
 
 There is no random state (emps draws no random numbers).
 
@@ -129,6 +130,8 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
         "out_step": np.array([e["step"] for e in log], dtype=np.int64),
         "out_t": np.array([e["t"] for e in log], dtype=np.float64),
         "out_position": np.array([e["position"] for e in log], dtype=np.float64).reshape(-1, d),
+        # wall model diagnostics (one-layer wall: closest approach, impermeability activations)
+        "wall_min": sim.wall_terms.wall_min, "wall_contacts": sim.wall_terms.contacts,
     }
     target = Path(folder) / FOLDER
     target.mkdir(parents=True, exist_ok=True)
@@ -245,6 +248,9 @@ def restore(sim, ck: Checkpoint) -> LoopState:
         raise CheckpointError(f"{ck.path}: the neighbour lists rebuilt from the checkpoint differ from the "
                               "saved ones; this checkpoint cannot be resumed exactly")
     nl.steps_since, nl.builds, nl.early_builds = nm["steps_since"], nm["builds"], nm["early_builds"]
+    if "wall_min" in a and a["wall_min"].shape == sim.wall_terms.wall_min.shape:
+        sim.wall_terms.wall_min[:] = a["wall_min"]
+        sim.wall_terms.contacts[:] = a["wall_contacts"]
     n_cols = 1 + len(sim.probes.names)
     rows = a["probe_rows"].reshape(-1, n_cols)
     return LoopState(
