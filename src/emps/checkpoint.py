@@ -15,7 +15,8 @@ reads, so that a run resumed from it computes exactly what the uninterrupted run
   neighbour lists (padded rows, stored as they are: rebuilding them would re-sort the fluid) and
   its whole float/int state (time, step, umax, steps since the build, build counters, ...);
 - the output events (next probe, VTU and picture), every probe row so far, the VTU times, the
-  particles that left the domain, the step-size extremes and the accumulated timings.
+  particles that left the domain, the step-size extremes and the accumulated timings;
+- the wall model's diagnostics (one-layer wall: closest approach, impermeability activations).
 
 There is no random state (emps draws no random numbers).
 
@@ -140,6 +141,8 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
         "out_step": np.array([e["step"] for e in log], dtype=np.int64),
         "out_t": np.array([e["t"] for e in log], dtype=np.float64),
         "out_position": np.array([e["position"] for e in log], dtype=np.float64).reshape(-1, d),
+        # wall model diagnostics (one-layer wall: closest approach, impermeability activations)
+        "wall_min": sim.wall_terms.wall_min, "wall_contacts": sim.wall_terms.contacts,
     }
     if eng is not None:
         arrays.update({"ids": p.ids, "engine_x2": eng.X2, "engine_u2": eng.U2, "engine_nbr": eng.nbr,
@@ -254,6 +257,9 @@ def restore(sim, ck: Checkpoint) -> LoopState:
     else:
         sim.t, sim.steps, sim.umax = float(m["t"]), int(m["steps"]), float(m["umax"])
         _restore_lists(sim, ck)
+    if "wall_min" in a and a["wall_min"].shape == sim.wall_terms.wall_min.shape:
+        sim.wall_terms.wall_min[:] = a["wall_min"]
+        sim.wall_terms.contacts[:] = a["wall_contacts"]
     n_cols = 1 + len(sim.probes.names)
     rows = a["probe_rows"].reshape(-1, n_cols)
     return LoopState(
