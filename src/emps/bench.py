@@ -55,10 +55,10 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     compile_s = time.perf_counter() - t0
     tracemalloc.start()  # from here: what one simulation of this size allocates
     sim = Simulation(case)
-    sim._advance_engine(math.inf, max_steps=warmup)
+    sim.advance_engine(math.inf, max_steps=warmup)
     b0 = sim.engine.builds
     t0, c0 = time.perf_counter(), time.process_time()
-    sim._advance_engine(math.inf, max_steps=steps)
+    sim.advance_engine(math.inf, max_steps=steps)
     loop_s = time.perf_counter() - t0
     cpu_s = time.process_time() - c0  # all threads' CPU time: on a busy machine, the work itself
     _, peak = tracemalloc.get_traced_memory()

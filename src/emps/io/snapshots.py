@@ -7,11 +7,13 @@ layout costs more than drawing it). matplotlib is imported on the first picture 
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
 from ..particles import DUMMY, FLUID, WALL
+from .files import atomic_write
 
 
 class SnapshotWriter:
@@ -88,7 +90,9 @@ class SnapshotWriter:
             self.fig.set_size_inches(size)
             self.fig.tight_layout()
         self.t_text.set_text(f"{self.title}  t = {t:.3f} s".strip())
-        self.fig.savefig(path)
+        buf = io.BytesIO()
+        self.fig.savefig(buf, format="png")
+        atomic_write(path, buf.getvalue())  # a picture is complete or absent
 
     def close(self) -> None:
         if self.fig is not None:
