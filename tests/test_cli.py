@@ -108,7 +108,7 @@ def test_unstable_run_exits_1_and_keeps_outputs(tmp_path):
 def test_bench_writes_json_plot_and_table(tmp_path):
     out = tmp_path / "bench"
     r = run_cli("bench", "--sizes", "0.024", "--radii", "3.5", "2.1", "--threads", "1", "--steps", "5",
-                "--warmup", "2", "--out", str(out))
+                "--warmup", "2", "--walls", "particles", "--out", str(out))
     assert r.returncode == 0, r.stderr
     data = json.loads((out / "bench.json").read_text())
     rows = data["results"]

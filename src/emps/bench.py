@@ -55,10 +55,20 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     compile_s = time.perf_counter() - t0
     tracemalloc.start()  # from here: what one simulation of this size allocates
     sim = Simulation(case)
-    sim.advance_engine(math.inf, max_steps=warmup)
-    b0 = sim.engine.builds
+    if sim.engine is not None:
+        def advance(n):
+            sim.advance_engine(math.inf, max_steps=n)
+    else:  # a wall model without engine terms: the reference step, as `emps run` would use it
+        sim.neighbours.build(sim.particles.x, sim.particles.kind)
+
+        def advance(n):
+            for _ in range(n):
+                sim.step(sim.timestep(sim.umax))
+                sim.check()
+    advance(warmup)
+    b0 = sim.list_builds[0]
     t0, c0 = time.perf_counter(), time.process_time()
-    sim.advance_engine(math.inf, max_steps=steps)
+    advance(steps)
     loop_s = time.perf_counter() - t0
     cpu_s = time.process_time() - c0  # all threads' CPU time: on a busy machine, the work itself
     _, peak = tracemalloc.get_traced_memory()
@@ -70,8 +80,8 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
             "n_wall": p.n_wall, "n_dummy": p.n_dummy, "particles": n, "steps": steps, "warmup_steps": warmup,
             "loop_s": loop_s, "compile_s": compile_s, "particle_steps_per_s": n * steps / loop_s,
             "ns_per_particle_step": loop_s / (n * steps) * 1e9, "cpu_s": cpu_s,
-            "cpu_ns_per_particle_step": cpu_s / (n * steps) * 1e9, "rebuilds": sim.engine.builds - b0,
-            "early_rebuilds": sim.engine.early_builds, "peak_rss_MB": rss / 2**20,
+            "cpu_ns_per_particle_step": cpu_s / (n * steps) * 1e9, "rebuilds": sim.list_builds[0] - b0,
+            "early_rebuilds": sim.list_builds[1], "engine": sim.engine is not None, "peak_rss_MB": rss / 2**20,
             "emps_bytes_per_particle": peak / p.n_total, "t_end_s": sim.t}
 
 
@@ -86,9 +96,9 @@ def _spawn(cfg: dict, timeout: float) -> dict:
 
 
 def default_walls() -> list[str]:
-    from .walls.terms import WALL_TERMS
+    from .config import WALL_MODELS
 
-    return list(WALL_TERMS)
+    return list(WALL_MODELS)
 
 
 def table(rows: list[dict]) -> str:
@@ -97,11 +107,14 @@ def table(rows: list[dict]) -> str:
             f"{'B/particle':>10s}")
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r['l0_m']:8.5f} {r['radius']:5.1f} {r['wall']:>10s} {r['threads']:3d} {r['particles']:9d} "
+        wall = r["wall"] + ("" if r.get("engine", True) else "*")
+        lines.append(f"{r['l0_m']:8.5f} {r['radius']:5.1f} {wall:>10s} {r['threads']:3d} {r['particles']:9d} "
                      f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} {r['particle_steps_per_s'] / 1e6:11.2f} "
                      f"{r['ns_per_particle_step']:9.1f} {r['cpu_ns_per_particle_step']:7.0f} {r['rebuilds']:8d} "
                      f"{r['peak_rss_MB']:8.0f} "
                      f"{r['emps_bytes_per_particle']:10.0f}")
+    if any(not r.get("engine", True) for r in rows):
+        lines.append("* reference step (the wall model has no fast-engine terms yet)")
     return "\n".join(lines)
 
 
@@ -145,7 +158,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sizes", type=float, nargs="+", default=list(SIZES), metavar="L0", help="particle spacings l0 (m)")
     p.add_argument("--radii", type=float, nargs="+", default=list(RADII), metavar="R", help="re / l0 of all operators")
     p.add_argument("--threads", type=int, nargs="+", default=list(THREADS), metavar="N")
-    p.add_argument("--walls", nargs="+", default=None, metavar="MODEL", help="wall models (default: all the engine has)")
+    p.add_argument("--walls", nargs="+", default=None, metavar="MODEL",
+                   help="wall models (default: all; those without fast-engine terms run on the reference step)")
     p.add_argument("--steps", type=int, default=300, help="timed steps per configuration (default 300)")
     p.add_argument("--warmup", type=int, default=20, help="untimed steps before (default 20)")
     p.add_argument("--repeat", type=int, default=1, help="runs per configuration; the fastest is kept")
@@ -154,8 +168,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def validate(args) -> None:
-    from .config import CaseError
-    from .walls.terms import WALL_TERMS
+    from .config import WALL_MODELS, CaseError
 
     if args.quick:
         args.sizes = [s for s in args.sizes if s >= 0.003] or args.sizes[:3]
@@ -173,8 +186,8 @@ def validate(args) -> None:
     if args.walls is None:
         args.walls = default_walls()
     for w in args.walls:
-        if w not in WALL_TERMS:
-            raise CaseError(f"--walls: '{w}' has no fast-engine terms; choose from {', '.join(WALL_TERMS)}")
+        if w not in WALL_MODELS:
+            raise CaseError(f"--walls: unknown wall model '{w}'; choose from {', '.join(WALL_MODELS)}")
     if args.steps < 1 or args.warmup < 0 or args.repeat < 1:
         raise CaseError("--steps and --repeat must be at least 1, --warmup at least 0")
 
