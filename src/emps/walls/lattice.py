@@ -125,7 +125,6 @@ def orthant_table(dim: int, re_n: float, re_l: float, re_g: float, lap_model: in
     table = np.zeros((n**dim, n_components(dim)))
     _fill_table(dim, n, y0, h, re_n, re_l, re_g, lap_model, mmax, table)
     tab = np.array([y0, h, float(n), y_per, re_max, float(nodes_per_l0)])
-    table.setflags(write=False)
     return table, tab
 
 

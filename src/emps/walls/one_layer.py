@@ -18,14 +18,16 @@ their virtual lattice (``walls.lattice``), evaluated in compiled code at every s
   pressure carried hydrostatically to ``x_i``). The pair sum of eq 7 over them is then exact in
   closed form: ``d/n0 [(a_i + P~_i) G(x_i) + rho M(x_i) g]`` with ``G``, ``M`` the tabulated
   moments and ``a_i`` the gradient model's share of particle i (``P_i``, ``-P_min,i``,
-  ``P_i - 2 P_min,i`` for sum, min, cmps). The report's factor ``(1 + w1 + w2 + w3)`` of eq 29 is
-  what this sum is relative to the first layer's own terms;
+  ``P_i - 2 P_min,i`` for sum, min, cmps). Where this would give some point within reach a
+  negative pressure (near the free surface beside a wall) the sum runs explicitly over the points,
+  each ``P_v`` clipped at 0 as the multi-layer wall clips its own. The report's factor
+  ``(1 + w1 + w2 + w3)`` of eq 29 is what this sum is relative to the first layer's own terms;
 - impermeability (``f_imp`` of eq 27): a fluid particle closer than ``d_min`` to a wall element
   it faces is put back at ``d_min`` and ``(1 + e)`` of its velocity towards the wall is reversed
   (``e = collision.restitution``), after the predictor and after the corrector. ``d_min`` defaults
   to half the collision distance: the wall is a mirror, and a particle may come as close to it as
   the collision treatment lets it come to its own mirror image. A particle of the initial lattice
-  sits at ``l0/2 > d_min`` and a still tank never triggers it (tested).
+  sits at ``l0/2 > d_min``; a still tank does not trigger it (tested at l0 = 0.024 m over 1.5 s).
 
 Reasoning and measurements: docs/method.md ("Walls", "one-layer").
 
@@ -43,8 +45,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, prange
 
-from ..kernel import weight
 from ..geometry import cells
+from ..kernel import weight
 from ..particles import FLUID, WALL
 from .geometry import WallGeometry, element_distance, plane_distance
 from .lattice import (COMP_DENSITY, COMP_G, COMP_LAPLACIAN, LAP_HIGHER, LAP_STANDARD, box_sums, default_nodes_per_l0,
@@ -63,7 +65,7 @@ WallTerms.__doc__ = """Everything the compiled step needs of a wall model (one a
 every model, so one compiled ``predict``/``correct`` serves all). ``code`` selects the terms."""
 
 
-def null_terms(dim: int, n_fluid: int = 0) -> WallTerms:
+def null_terms(dim: int) -> WallTerms:
     """Terms of a wall model without wall functions (the multi-layer ``particles`` wall)."""
     nc = n_components(dim)
     return WallTerms(NO_WALL_TERMS, np.zeros((0, 2, dim)), np.zeros(0, np.int64), np.zeros((0, nc)), np.zeros(6),
