@@ -65,6 +65,16 @@ def test_convergence_rate():
     assert M.convergence_rate(h, [0.2, 0.1, 0.05])["pairwise"] == pytest.approx([1.0, 1.0])
 
 
+def test_self_convergence_recovers_the_order():
+    x = np.linspace(0, 1, 50)
+    h = [0.04, 0.02, 0.01, 0.005]
+    exact = np.sin(3 * x)
+    curves = [exact + 7.0 * hk**1.7 * np.cos(x) for hk in h]  # error C(x) h^1.7
+    r = M.self_convergence(h, curves)
+    assert r["order"] == pytest.approx([1.7, 1.7], abs=1e-9)
+    assert len(r["differences"]) == 3
+
+
 # -- water-level probe ----------------------------------------------------------------------------
 class _Particles:
     def __init__(self, x):

@@ -38,9 +38,10 @@ LOB_LEVEL = {
     "H3": ["lobovsky2014_H300_waterlevel_H3_3_ETSIN02_tnlsph.csv", "lobovsky2014_H300_waterlevel_H3_4_ETSIN01_tnlsph.csv"],
     "H4": ["lobovsky2014_H300_waterlevel_H4_4_ETSIN02_tnlsph.csv", "lobovsky2014_H300_waterlevel_H4_5_ETSIN01_tnlsph.csv"],
 }
-#: Lobovsky impact detection, in p/(rho g H) and t sqrt(g/H): the first crossing of 0.1 (ten times
-#: the sensors' pre-impact noise, which stays below 0.01), and the first-impact peak within one
-#: unit of t sqrt(g/H) after it (the experiment's peaks of P1-P3 come 0.01-0.2 after the rise).
+#: Lobovsky impact detection, in p/(rho g H) and t sqrt(g/H): the first crossing of 0.1 (8-20 times
+#: the largest reading of the sensors before the impact, 0.005-0.012), and the first-impact peak
+#: within one unit of t sqrt(g/H) after it (the experiment's peaks of P1-P3 come 0.01-0.2 after the
+#: rise).
 IMPACT_THRESHOLD, IMPACT_WINDOW = 0.1, 1.0
 #: Dam-break front bound (Z RMS against Martin & Moyce), the issue's acceptance figure.
 FRONT_RMS_BOUND = 0.15

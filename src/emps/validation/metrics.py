@@ -88,3 +88,17 @@ def convergence_rate(h, err) -> dict:
     pair = [float(math.log(e[k] / e[k + 1]) / math.log(h[k] / h[k + 1])) for k in range(len(h) - 1)]
     rate = float(np.polyfit(np.log(h), np.log(e), 1)[0]) if len(h) >= 2 else float("nan")
     return {"rate": rate, "pairwise": pair}
+
+
+def self_convergence(h, curves) -> dict:
+    """Observed order from the solutions themselves, without a reference: ``curves[k]`` is the
+    solution at spacing ``h[k]`` (decreasing), sampled at common abscissae. With
+    d_k = RMS(curves[k] - curves[k+1]), the order between consecutive pairs is
+    log(d_k / d_k+1) / log(h_k / h_k+1) (Richardson; needs three or more spacings in a constant
+    ratio to mean the order of the error)."""
+    h = np.asarray(h, float)
+    c = [np.asarray(y, float) for y in curves]
+    d = [float(np.sqrt(np.mean((c[k] - c[k + 1]) ** 2))) for k in range(len(c) - 1)]
+    order = [float(math.log(d[k] / d[k + 1]) / math.log(h[k] / h[k + 1])) if d[k + 1] > 0 else float("nan")
+             for k in range(len(d) - 1)]
+    return {"differences": d, "order": order}
