@@ -54,3 +54,9 @@ def test_lobovsky_p1_first_peak_within_30_percent(lobovsky):
     (one realisation, 3.04)."""
     m = lobovsky
     assert abs(m["P1_first_peak"]["error"]) < 0.30, m["P1_first_peak"]
+
+
+def test_hydrostatic_linear_model(tmp_path):
+    """The linear equation of state meets the same 5 % bound on p_A over 1-3 s (measured -1.2 %)."""
+    m = validate("hydrostatic", out=tmp_path, overrides={**QUIET, "pressure.model": "linear"}).metrics
+    assert abs(m["p_A_mean_Pa"]["error"]) < 0.05, m["p_A_mean_Pa"]

@@ -50,6 +50,9 @@ class PressureProbe:
             idx = np.nonzero(m)[0]
         if len(idx) == 0:
             return 0.0
+        ids = getattr(particles, "ids", None)  # (frames read back from VTU files are in that order already)
+        if ids is not None:
+            idx = idx[np.argsort(ids[idx], kind="stable")]  # sum in the original order
         dx = x[idx] - self.point
         r = np.sqrt((dx**2).sum(axis=1))
         keep = r < self.radius
@@ -72,7 +75,8 @@ def main_body(xf: np.ndarray, link: float) -> np.ndarray:
 
 
 def _fluid(particles) -> np.ndarray:
-    return particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
+    xf = particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
+    return xf[np.isfinite(xf).all(axis=1)]  # a run that blew up still gets its last probe row
 
 
 class FrontProbe:
@@ -131,7 +135,8 @@ class ProbeSet:
         self.names = [p.name for p in self.probes]
 
     def sample(self, particles) -> list[float]:
-        carriers = np.nonzero((particles.kind == FLUID) | (particles.kind == WALL))[0]
+        carriers = np.nonzero(((particles.kind == FLUID) | (particles.kind == WALL))
+                              & np.isfinite(particles.x).all(axis=1))[0]
         tree = cKDTree(particles.x[carriers]) if any(isinstance(p, PressureProbe) for p in self.probes) else None
         main = None  # the main fluid body, found once for all front and level probes
         shaped = [p for p in self.probes if isinstance(p, FrontProbe | LevelProbe)]
