@@ -51,6 +51,8 @@ def test_bad_sweep_input_exits_2_with_one_line(args, key, capsys, tmp_path):
 def test_bad_validate_input_exits_2(capsys, tmp_path, monkeypatch):
     import emps.validation.sweep as sw
 
+    monkeypatch.chdir(tmp_path)  # the default output folders are relative: nothing may appear there
+
     monkeypatch.setattr(sw, "CONNECT_TIMEOUT_S", 1.0)  # nothing listens on port 1: fail fast
     for args, key in ((["validate", "nosuchcase"], "no validation"),
                       (["validate", "dambreak", "--from", str(tmp_path)], "summary.json"),
@@ -61,6 +63,7 @@ def test_bad_validate_input_exits_2(capsys, tmp_path, monkeypatch):
         assert main([*args, "--quiet"]) == 2, args
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and key in err, err
+    assert not (tmp_path / "sweeps").exists() and not (tmp_path / "runs").exists()  # refused before writing
 
 
 def _rows(path):

@@ -234,6 +234,7 @@ def sweep(case: str | Path, params: list[str] | list[tuple[str, list]], override
     cname = common.case.name
     validator = cname if cname in VALIDATORS else None
     root = Path(out) if out is not None else Path("sweeps") / cname
+    client = _connect(scheduler) if scheduler else None  # a bad address fails before anything is written
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -276,13 +277,15 @@ def sweep(case: str | Path, params: list[str] | list[tuple[str, list]], override
 
     try:
         if pending:
-            if scheduler:
-                _run_dask(scheduler, base, pending, root, validator, done)
+            if client is not None:
+                _run_dask(client, base, pending, root, validator, done)
             else:
                 _run_local(base, pending, root, validator, done, workers)
     finally:
         if bar is not None:
             bar.close()
+        if client is not None:
+            client.close()
     res = SweepResult([rows[v.name] for v in variants if v.name in rows], csv_path)
     if plots and validator is not None:
         res.plots = sweep_plots(root, variants, rows, pairs, VALIDATORS[validator])
@@ -361,27 +364,29 @@ def _run_local(base, pending, root, validator, done, workers):
     ex.shutdown(wait=True)
 
 
-def _run_dask(address, base, pending, root, validator, done):
+def _connect(address):
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise CaseError("--scheduler: dask.distributed is not installed (pip install distributed)") from None
     try:
-        client = Client(address, timeout=CONNECT_TIMEOUT_S)
+        return Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as e:
         raise CaseError(f"--scheduler '{address}': cannot connect: {e}") from None
-    try:
-        futs = {client.submit(run_variant, base, v.overrides, str((root / v.name).resolve()), validator, pure=False,
-                              key=f"emps-sweep-{v.name}-{time.time_ns()}"): v for v in pending}
-        for f in as_completed(list(futs)):
-            v = futs[f]
-            try:
-                r = f.result()
-            except Exception as e:
-                r = {"status": "failed", "message": f"{type(e).__name__}: {e}", "wall_time_s": None, "metrics": {}}
-            done(v, r)
-    finally:
-        client.close()
+
+
+def _run_dask(client, base, pending, root, validator, done):
+    from distributed import as_completed
+
+    futs = {client.submit(run_variant, base, v.overrides, str((root / v.name).resolve()), validator, pure=False,
+                          key=f"emps-sweep-{v.name}-{time.time_ns()}"): v for v in pending}
+    for f in as_completed(list(futs)):
+        v = futs[f]
+        try:
+            r = f.result()
+        except Exception as e:
+            r = {"status": "failed", "message": f"{type(e).__name__}: {e}", "wall_time_s": None, "metrics": {}}
+        done(v, r)
 
 
 # -- plots across variants ----------------------------------------------------------------------
