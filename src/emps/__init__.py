@@ -8,6 +8,56 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 __version__ = "0.1.0"
 
+
+def _numba_cache_dir() -> str:
+    """The folder of numba's compiled-code cache, named by a hash of every emps source file.
+
+    numba keys a cached function on its own source file only, but the engine inlines functions of
+    other modules (``walls/terms.py``, ``pressure.py``, ...): after an edit there, or an upgrade
+    that changes only those files, numba would load a stale engine (seen to crash). One folder per
+    state of the sources makes any change start a fresh cache. Older folders beyond the newest
+    three are removed when they have not been used for a week. ``NUMBA_CACHE_DIR`` set by the
+    user wins."""
+    import hashlib
+    import os
+    import time
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    files = []
+    for root, dirs, names in os.walk(here):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]  # the caches themselves: thousands of files
+        files += [os.path.join(root, n) for n in names if n.endswith(".py")]
+    for f in sorted(files):
+        h.update(os.path.relpath(f, here).encode())
+        with open(f, "rb") as fh:
+            h.update(fh.read())
+    base = here / "__pycache__"
+    if not os.access(here, os.W_OK) and not os.access(base, os.W_OK):
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "emps"
+    folder = base / f"numba-{h.hexdigest()[:16]}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        os.utime(folder)
+        old = sorted((d for d in base.glob("numba-*") if d != folder), key=lambda d: d.stat().st_mtime)[:-2]
+        for d in old:
+            if time.time() - d.stat().st_mtime > 7 * 86400:
+                import shutil
+
+                shutil.rmtree(d, ignore_errors=True)
+    except OSError:
+        pass
+    return str(folder)
+
+
+if "NUMBA_CACHE_DIR" not in _os.environ:
+    _os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+    import sys as _sys
+
+    if "numba" in _sys.modules:  # imported before emps: numba has read its configuration already
+        _sys.modules["numba"].config.CACHE_DIR = _os.environ["NUMBA_CACHE_DIR"]
+
 from .config import CaseError, load_case  # noqa: E402
 from .simulation import RunResult, Simulation, read_probes, resume, run  # noqa: E402
 
