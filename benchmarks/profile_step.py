@@ -64,7 +64,7 @@ def main(argv=None):
         "predict (Laplacian, u*, x*)": lambda: E.pass_predict(X, U, eng.X2, eng.U2, eng.Xref, eng.nbr, eng.cnt, st, n_act, fp, ip, dt, wf, wi),
         "density (n, P, collision check)": lambda: E.pass_density(eng.X2, eng.U2, p.number_density, p.pressure, eng.DU, eng.moved, eng.nbr, eng.cnt, st, n_act, fp, ip, wf, wi),
         "walls (wall pressure)": lambda: E.pass_walls(eng.X2, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, fp, ip),
-        "correct (gradient, u, x, checks)": lambda: E.pass_correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, fp, ip, dt, wf, wi),
+        "correct (gradient, u, x, checks)": lambda: E.pass_correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, fp, ip, dt, wf, wi),
         "density of all rows (reference for a full recompute)": lambda: E.pass_density_rows(eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows, n_act, fp, ip, wf, wi),
     }
     xt, ut = p.xt.copy(), p.ut.copy()

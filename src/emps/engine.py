@@ -45,7 +45,7 @@ from .kernel import lattice_offsets
 from .operators import GRAD_SUM, LAP_STANDARD
 from .particles import OUT
 from .pressure import pressure_of
-from .walls.terms import collision_term, density_term, gradient_term, laplacian_term
+from .walls.terms import collision_term, constrain_term, density_term, gradient_term, laplacian_term
 
 # Only reassociation (vectorised sums) and contraction (FMA): results depend on rounding only,
 # never on NaN/inf assumptions, and are the same on any number of threads (same code per row).
@@ -287,10 +287,11 @@ def _predict_one(D, i, X, U, X2, U2, Xref, nbr, cnt, stride, fp, ip, dt, wf, wi)
     lap = ((s0 + w0) * coef, (s1 + w1) * coef, (s2 + w2) * coef)
     for k in range(D):
         u = U[k, i] + dt * (nu * lap[k] + fp[F_G + k])
-        x = X[k, i] + dt * u
         U2[k, i] = u
-        X2[k, i] = x
-        dx = x - Xref[k, i]
+        X2[k, i] = X[k, i] + dt * u
+    constrain_term(ip[I_WALL], D, i, X2, U2, i, False, wf, wi)
+    for k in range(D):
+        dx = X2[k, i] - Xref[k, i]
         disp += dx * dx
     return disp
 
@@ -402,10 +403,11 @@ def pass_pmin(X, P, pmin, nbr, cnt, stride, n_act, fp, ip):
 
 
 @njit(inline="always", **KW)
-def _correct_one(D, i, X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, fp, ip, dt, wf, wi):
+def _correct_one(D, i, X2, U2, X, U, Xref, outflag, ids, P, pmin, nbr, cnt, stride, fp, ip, dt, wf, wi):
     re = fp[F_RE_G]
-    s0, s1, s2 = _grad_row(D, ip[I_GRAD], i, X2, P, pmin, nbr, i * stride, i * stride + cnt[1, i], re, re * re)
-    w0, w1, w2 = gradient_term(ip[I_WALL], D, i, X2, P, wf, wi)
+    a = i * stride
+    s0, s1, s2 = _grad_row(D, ip[I_GRAD], i, X2, P, pmin, nbr, a, a + cnt[1, i], re, re * re)
+    w0, w1, w2 = gradient_term(ip[I_WALL], D, i, X2, P, pmin, ip[I_GRAD], nbr, a + cnt[0, i], a + cnt[1, i], wf, wi)
     coef = fp[F_COEF_G]
     grad = ((s0 + w0) * coef, (s1 + w1) * coef, (s2 + w2) * coef)
     rho = fp[F_RHO]
@@ -415,10 +417,13 @@ def _correct_one(D, i, X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, f
     for k in range(D):
         du = -dt / rho * grad[k]
         u = U2[k, i] + du
-        x = X2[k, i] + dt * du
         U[k, i] = u
-        X[k, i] = x
+        X[k, i] = X2[k, i] + dt * du
         speed2 += u * u
+    # the speed is the one before the wall constraint (as in the reference step)
+    constrain_term(ip[I_WALL], D, i, X, U, ids[i], True, wf, wi)
+    for k in range(D):
+        x = X[k, i]
         dx = x - Xref[k, i]
         disp += dx * dx
         if not (x >= fp[F_LO + k] and x <= fp[F_HI + k]):
@@ -428,7 +433,7 @@ def _correct_one(D, i, X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, f
 
 
 @njit(parallel=True, **KW)
-def pass_correct(X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, n_act, fp, ip, dt, wf, wi):
+def pass_correct(X2, U2, X, U, Xref, outflag, ids, P, pmin, nbr, cnt, stride, n_act, fp, ip, dt, wf, wi):
     """Pass 4 at x**: returns (largest speed, number of non-finite speeds, largest squared move,
     number of particles outside the domain, flagged in ``outflag``)."""
     vmax = 0.0
@@ -437,14 +442,14 @@ def pass_correct(X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, n_act, 
     out = 0
     if X.shape[0] == 2:
         for i in prange(n_act):
-            v, d, o = _correct_one(2, i, X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, fp, ip, dt, wf, wi)
+            v, d, o = _correct_one(2, i, X2, U2, X, U, Xref, outflag, ids, P, pmin, nbr, cnt, stride, fp, ip, dt, wf, wi)
             vmax = max(vmax, v)
             bad += 0 if v == v else 1
             dmax = max(dmax, d)
             out += o
     else:
         for i in prange(n_act):
-            v, d, o = _correct_one(3, i, X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, fp, ip, dt, wf, wi)
+            v, d, o = _correct_one(3, i, X2, U2, X, U, Xref, outflag, ids, P, pmin, nbr, cnt, stride, fp, ip, dt, wf, wi)
             vmax = max(vmax, v)
             bad += 0 if v == v else 1
             dmax = max(dmax, d)
@@ -618,7 +623,7 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
             pass_walls(X2, P, pmin, nbr, cnt, stride, n_act, fp, ip)
             if ip[I_GRAD] != GRAD_SUM:
                 pass_pmin(X2, P, pmin, nbr, cnt, stride, n_act, fp, ip)
-            vmax, bad, dmax, out = pass_correct(X2, U2, X, U, Xref, outflag, P, pmin, nbr, cnt, stride, n_act,
+            vmax, bad, dmax, out = pass_correct(X2, U2, X, U, Xref, outflag, ids, P, pmin, nbr, cnt, stride, n_act,
                                                 fp, ip, dt, wf, wi)
             umax = vmax if bad == 0 else math.nan
             st[S_UMAX] = umax

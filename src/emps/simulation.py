@@ -113,6 +113,8 @@ class Simulation:
         self.out_log: list[dict] = []
         use = engine and (getattr(self.wall, "engine_code", None) is not None or case.wall.model in WALL_TERMS)
         self.engine = Engine(self) if use else None
+        if self.engine is not None:  # a wall model's diagnostics may now live in the engine's data
+            self.wall_terms = getattr(self.wall, "_terms", self.wall_terms)
 
     # time, step count and largest speed live in the engine's state when there is one
     @property

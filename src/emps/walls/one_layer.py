@@ -424,6 +424,66 @@ class OneLayerWall:
                          np.zeros((nf, nc)), np.zeros(nf, np.int8), np.full(nf, np.inf), np.zeros(nf, np.int64))
         return self._terms
 
+    # -- the fast engine (walls/terms.py, code 1) ----------------------------------------------------
+    engine_code = 1
+
+    def engine_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(wf, wi)`` for the engine's terms (layout: ``walls.terms``), built once from the
+        reference step's data (``stepper_terms`` first). The diagnostics ``wall_min`` and
+        ``contacts`` of ``self._terms`` are replaced by views into them (same layout: by original
+        particle index), so that summaries and checkpoints read the engine's values."""
+        if getattr(self, "_engine", None) is not None:
+            return self._engine
+        from . import terms as T
+
+        t = self._terms
+        d = self.dim
+        nf = len(t.wall_min)
+        nc = t.table.shape[1]
+        nb, ne = len(t.boxes), len(t.planes)
+        m = t.edges.shape[1]
+        nt = len(t.poly_exp)
+        rows = [len(t.table)]
+        for size in (nb, ne, ne * m, 1, -(-T.N_E // T.PER_ROW), -(-60 // T.PER_ROW), -(-nf // nc)):
+            rows.append(rows[-1] + size)
+        r_box, r_plane, r_edge, r_tab, r_prm, r_poly, r_wmin, r_end = rows
+        wf = np.zeros((r_end, nc))
+        wf[: len(t.table)] = t.table
+        wf[r_box:r_box + nb, :d] = t.boxes[:, 0, :]
+        wf[r_box:r_box + nb, d:2 * d] = t.boxes[:, 1, :]
+        wf[r_plane:r_plane + ne, : d + 1] = t.planes
+        wf[r_edge:r_edge + ne * m, : d + 1] = t.edges.reshape(ne * m, d + 1)
+        wf[r_tab, : len(t.tab)] = t.tab
+        prm = t.prm
+        e = np.zeros(T.N_E)
+        e[T.E_L0], e[T.E_INV_L0], e[T.E_LAPSCALE] = prm[P_L0], 1.0 / prm[P_L0], prm[P_LAPSCALE]
+        e[T.E_RHO], e[T.E_REG], e[T.E_FLOOR], e[T.E_DMIN] = prm[P_RHO], prm[P_REG], prm[P_FLOOR], prm[P_DMIN]
+        e[T.E_REST], e[T.E_BAND], e[T.E_POLY] = prm[P_REST], prm[P_BAND], prm[P_POLY]
+        g = np.asarray(self.case.fluid.gravity, dtype=np.float64)
+        e[T.E_G0:T.E_G0 + d] = g
+        e[T.E_REACH] = t.tab[4] * self.l0  # lattice.TAB_REMAX
+        for k, v in enumerate(e):  # T.PER_ROW entries per row
+            wf[r_prm + k // T.PER_ROW, k % T.PER_ROW] = v
+        for k, v in enumerate(t.poly_coef.reshape(-1)[:60]):  # [3, 20] row by row
+            wf[r_poly + k // T.PER_ROW, k % T.PER_ROW] = v
+        wall_min = wf[r_wmin:r_end].reshape(-1)[:nf]
+        wall_min[:] = t.wall_min
+        n_rows = 1 + max(nb, ne, nt, 1)
+        wi = np.zeros((n_rows + -(-nf // T.WI_W), T.WI_W), np.int64)
+        h = wi[0]
+        h[T.H_NB], h[T.H_NE], h[T.H_M], h[T.H_NT] = nb, ne, m, nt
+        h[T.H_RBOX], h[T.H_RPLANE], h[T.H_REDGE], h[T.H_RTAB] = r_box, r_plane, r_edge, r_tab
+        h[T.H_RPRM], h[T.H_RPOLY], h[T.H_RWMIN], h[T.H_RCONT], h[T.H_NC] = r_prm, r_poly, r_wmin, n_rows, nc
+        wi[1:1 + nb, 0] = t.dens_only
+        wi[1:1 + ne, 1] = t.counts
+        if nt:
+            wi[1:1 + nt, 2:5] = t.poly_exp
+        contacts = wi[n_rows:].reshape(-1)[:nf]
+        contacts[:] = t.contacts
+        self._terms = t._replace(wall_min=wall_min, contacts=contacts)
+        self._engine = (wf, wi)
+        return self._engine
+
     def describe(self) -> dict:
         out = {"model": self.name, "wall_layers": 1, "dummy_layers": 0,
                "equivalent_wall_layers": self.equivalent_wall_layers,

@@ -12,40 +12,459 @@ it, after the sum over neighbours of fluid particle ``i``:
   a flag that is True when it is non-zero (the engine then moves i by dt times it, Jacobi-style,
   like the pair collisions);
 - ``gradient_term``  -> added to the *unscaled* pressure-gradient sum of i at x** (pass
-  ``correct``; the engine multiplies by ``d / n0``); an impermeability force can go here too,
-  as an equivalent pressure-gradient contribution.
+  ``correct``; the engine multiplies by ``d / n0``); it gets i's list range of wall particles
+  (``nbr[qa:qb]``), the neighbourhood minimum ``pmin`` and the gradient model;
+- ``constrain_term`` -> a constraint on i's own position and velocity, applied right after the
+  position update of the predictor (x*, ``record`` False) and of the corrector (x^{k+1},
+  ``record`` True: diagnostics go to the slot ``slot``, the particle's original index). It
+  writes only column ``i`` of ``X``, ``U`` and the particle's own diagnostics slot.
 
 Arguments: ``code`` selects the wall model (``WALL_TERMS``; 0 = none, the multi-layer particle
 wall, whose walls are all in the lists); ``D`` is the dimension (a compile-time constant in the
 engine); ``X``, ``U`` ``[D, n]`` positions and velocities, ``P`` ``[n]`` pressures of the
-current stage; ``wf`` (float64, 2-D) and ``wi`` (int64, 2-D) hold the model's data (segments,
-tables, ...), built by the wall model's ``engine_data()`` and passed through unchanged. Vector
-terms return three components (the third is ignored in 2D). The functions must only read, and
-must not depend on the particle order (the engine re-sorts the fluid at list rebuilds).
+current stage; ``wf`` (float64, 2-D) and ``wi`` (int64, 2-D) hold the model's data (tables,
+boxes, elements, parameters, diagnostics), built by the wall model's ``engine_data()`` and passed
+through unchanged. Vector terms return three components (the third is ignored in 2D). Apart from
+``constrain_term`` the functions only read, and none depends on the particle order (the engine
+re-sorts the fluid at list rebuilds).
+
+The one-layer terms are ordinary compiled functions called from the hooks, not inlined into the
+passes: that keeps the passes' compilation short, and inlining their inner loops into a
+``prange`` body with a reduction trips a numba bug (numba/numba#10132, "unexpected cycle in
+lookup()").
+
+**One-layer wall (code 1).** The same terms as the reference step's hooks in
+``walls/one_layer.py`` (docs/method.md, "Walls", "one-layer"), evaluated per particle from its
+position, without per-particle buffers: the removed layers' tabulated sums (number density at
+x**, Laplacian weight at x^k, gradient moments G and M at x**), the pressure points' term of
+eq 27-29 from the first-layer wall particles in i's list, and ``f_imp`` as ``constrain_term``.
+Layout of ``wf`` ``[rows, n_comp]``: rows ``0..T-1`` the orthant table itself (``walls.lattice``),
+then one row per virtual box (lower then upper cell faces), one per element plane (n, o), one per
+element edge (e, c; ``M`` rows per element), the table geometry ``tab``, the parameters ``E_*``
+(4 per row), the polynomial coefficients (4 per row) and the closest-approach diagnostic
+(``n_comp`` per row, by original particle index). ``wi``: row 0 the header ``H_*``; rows 1..
+column 0 the density-only flags of the boxes, column 1 the edge counts of the elements, columns
+2-4 the polynomial exponents; then the impermeability counts (``WI_W`` per row, by original index).
 """
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
-WALL_TERMS = {"particles": 0}
+WALL_TERMS = {"particles": 0, "one-layer": 1}
+ONE_LAYER = 1
+
+# wi header (row 0)
+H_NB, H_NE, H_M, H_NT, H_RBOX, H_RPLANE, H_REDGE, H_RTAB, H_RPRM, H_RPOLY, H_RWMIN, H_RCONT, H_NC = range(13)
+WI_W = 16  #: width of wi (header entries, and counts per row of the contacts block)
+# parameters (wf rows from H_RPRM, 4 per row: entry k at [H_RPRM + k // 4, k % 4])
+(E_L0, E_INV_L0, E_LAPSCALE, E_RHO, E_REG, E_FLOOR, E_DMIN, E_REST, E_BAND, E_POLY, E_G0, E_G1, E_G2,
+ E_REACH) = range(14)
+N_E = 14
+PER_ROW = 4
+# table geometry (row H_RTAB), as ``walls.lattice`` ``tab``
+T_Y0, T_H, T_N, T_YPER, T_REMAX, T_NPL = range(6)
+C_DENS, C_LAP, C_G = 0, 1, 2
+
+KW = dict(cache=True, error_model="numpy")
 
 
-@njit(inline="always", cache=True)
+# -- accessors -----------------------------------------------------------------------------------
+@njit(inline="always", **KW)
+def _prm(wf, wi, k):
+    return wf[wi[0, H_RPRM] + k // PER_ROW, k % PER_ROW]
+
+
+@njit(inline="always", **KW)
+def _axis(yk, y0, y_per, npl, n):
+    """Node index and fraction along one table axis (``lattice._axis_index``); -1 out of reach."""
+    i = -1
+    f = 0.0
+    if yk >= y0:
+        if yk >= y_per + 1.0:
+            yk = y_per + ((yk - y_per) % 1.0)
+        s = (yk - y0) * npl
+        i = int(math.floor(s))
+        if i >= n - 1:
+            i = n - 2
+        f = s - i
+    return i, f
+
+
+@njit(inline="always", **KW)
+def _tval(D, wf, base, n, f0, f1, f2, c):
+    """Multilinear interpolation of table component c in the cell at node ``base``."""
+    if D == 2:
+        return ((1.0 - f0) * (1.0 - f1) * wf[base, c] + (1.0 - f0) * f1 * wf[base + 1, c]
+                + f0 * (1.0 - f1) * wf[base + n, c] + f0 * f1 * wf[base + n + 1, c])
+    nn = n * n
+    g0, g1, g2 = 1.0 - f0, 1.0 - f1, 1.0 - f2
+    return (g0 * g1 * g2 * wf[base, c] + g0 * g1 * f2 * wf[base + 1, c]
+            + g0 * f1 * g2 * wf[base + n, c] + g0 * f1 * f2 * wf[base + n + 1, c]
+            + f0 * g1 * g2 * wf[base + nn, c] + f0 * g1 * f2 * wf[base + nn + 1, c]
+            + f0 * f1 * g2 * wf[base + nn + n, c] + f0 * f1 * f2 * wf[base + nn + n + 1, c])
+
+
+@njit(inline="always", **KW)
+def _box_near(D, wf, r, x0, x1, x2, reach):
+    """Is the point within ``reach`` (cube) of the virtual box in wf row r?"""
+    near = (x0 >= wf[r, 0] - reach) & (x0 <= wf[r, D] + reach) & (x1 >= wf[r, 1] - reach) & (x1 <= wf[r, D + 1] + reach)
+    if D > 2:
+        near = near & (x2 >= wf[r, 2] - reach) & (x2 <= wf[r, 5] + reach)
+    return near
+
+
+@njit(inline="always", **KW)
+def _orthant_cell(D, wf, wi, r, s, x0, x1, x2):
+    """Table cell of orthant s (bit k: upper face along axis k) of the box in wf row r:
+    (valid, node, f0, f1, f2, sign)."""
+    rt = wi[0, H_RTAB]
+    y0, y_per, npl = wf[rt, T_Y0], wf[rt, T_YPER], wf[rt, T_NPL]
+    n = int(wf[rt, T_N])
+    inv_l0 = _prm(wf, wi, E_INV_L0)
+    i0, f0 = _axis((x0 - wf[r, (s & 1) * D]) * inv_l0, y0, y_per, npl, n)
+    i1, f1 = _axis((x1 - wf[r, ((s >> 1) & 1) * D + 1]) * inv_l0, y0, y_per, npl, n)
+    i2, f2 = 0, 0.0
+    par = (s & 1) + ((s >> 1) & 1)
+    if D > 2:
+        i2, f2 = _axis((x2 - wf[r, ((s >> 2) & 1) * D + 2]) * inv_l0, y0, y_per, npl, n)
+        par += (s >> 2) & 1
+    sign = -1.0 if par & 1 else 1.0
+    base = (i0 * n + i1) * n + i2 if D > 2 else i0 * n + i1
+    return (i0 >= 0) & (i1 >= 0) & (i2 >= 0), base, f0, f1, f2, sign
+
+
+@njit(inline="always", **KW)
+def _coords(D, i, X):
+    return X[0, i], X[1, i], (X[2, i] if D > 2 else 0.0)
+
+
+@njit(inline="always", **KW)
+def _element_distance(D, wf, wi, e, x0, x1, x2):
+    """(signed plane distance, squared distance of the projection outside the edges) of the
+    point to element e (``walls.geometry.element_distance``)."""
+    rp = wi[0, H_RPLANE] + e
+    s = -wf[rp, D] + wf[rp, 0] * x0 + wf[rp, 1] * x1
+    if D > 2:
+        s += wf[rp, 2] * x2
+    out2 = 0.0
+    r0 = wi[0, H_REDGE] + e * wi[0, H_M]
+    for j in range(wi[1 + e, 1]):
+        r = r0 + j
+        v = wf[r, D] - wf[r, 0] * x0 - wf[r, 1] * x1
+        if D > 2:
+            v -= wf[r, 2] * x2
+        if v > 0.0:
+            out2 += v * v
+    return s, out2
+
+
+# -- one-layer wall ------------------------------------------------------------------------------
+@njit(**KW)
+def _poly_density(D, wf, wi, x0, x1, x2):
+    """Eq 19 / 21 (three walls in 3D): the fitted cubic of the sorted distances (in l0) to the
+    walls within the band; 0 away from walls, never negative (``one_layer._poly_density``)."""
+    l0 = _prm(wf, wi, E_L0)
+    band = _prm(wf, wi, E_BAND)
+    s0 = s1 = s2 = math.inf
+    k = 0
+    for e in range(wi[0, H_NE]):
+        se, out2 = _element_distance(D, wf, wi, e, x0, x1, x2)
+        se = max(se / l0, 0.0)
+        if out2 == 0.0 and se < band:
+            if se < s0:
+                s2, s1, s0 = s1, s0, se
+            elif se < s1:
+                s2, s1 = s1, se
+            elif se < s2:
+                s2 = se
+            k += 1
+    if k > D:
+        k = D
+    v = 0.0
+    if k > 0:
+        rp = wi[0, H_RPOLY]
+        for t in range(wi[0, H_NT]):
+            q = (k - 1) * 20 + t
+            c = wf[rp + q // PER_ROW, q % PER_ROW]
+            if c != 0.0:
+                m = 1.0
+                for _ in range(wi[1 + t, 2]):
+                    m *= s0
+                if k > 1:
+                    for _ in range(wi[1 + t, 3]):
+                        m *= s1
+                if k > 2:
+                    for _ in range(wi[1 + t, 4]):
+                        m *= s2
+                v += c * m
+    return max(v, 0.0)
+
+
+@njit(**KW)
+def _ol_density(D, i, X, wf, wi):
+    """Z_n(x_i): the removed layers' number density (eq 19-21), exact table or polynomial."""
+    x0, x1, x2 = _coords(D, i, X)
+    z = 0.0
+    if _prm(wf, wi, E_POLY) != 0.0:
+        z = _poly_density(D, wf, wi, x0, x1, x2)
+    else:
+        reach = _prm(wf, wi, E_REACH)
+        rb = wi[0, H_RBOX]
+        rt = wi[0, H_RTAB]
+        n = int(wf[rt, T_N])
+        for b in range(wi[0, H_NB]):
+            if not _box_near(D, wf, rb + b, x0, x1, x2, reach):
+                continue
+            for s in range(1 << D):
+                ok, base, f0, f1, f2, sign = _orthant_cell(D, wf, wi, rb + b, s, x0, x1, x2)
+                if ok:
+                    z += sign * _tval(D, wf, base, n, f0, f1, f2, C_DENS)
+    return z
+
+
+@njit(**KW)
+def _ol_laplacian(D, i, X, U, wf, wi):
+    """Eq 26 with a wall at rest: (0 - u_i) Z_l(x_i), unscaled."""
+    x0, x1, x2 = _coords(D, i, X)
+    reach = _prm(wf, wi, E_REACH)
+    rb = wi[0, H_RBOX]
+    rt = wi[0, H_RTAB]
+    n = int(wf[rt, T_N])
+    z = 0.0
+    for b in range(wi[0, H_NB]):
+        if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, reach):
+            continue
+        for s in range(1 << D):
+            ok, base, f0, f1, f2, sign = _orthant_cell(D, wf, wi, rb + b, s, x0, x1, x2)
+            if ok:
+                z += sign * _tval(D, wf, base, n, f0, f1, f2, C_LAP)
+    z *= _prm(wf, wi, E_LAPSCALE)
+    return -z * U[0, i], -z * U[1, i], (-z * U[2, i] if D > 2 else 0.0)
+
+
+@njit(inline="always", **KW)
+def _box_range(wf, r, D, k, xk, reach, l0):
+    """Index range [m0, m1] of the lattice points of the box in wf row r along axis k within
+    ``reach`` of xk (``one_layer._box_range``)."""
+    lo = wf[r, k]
+    nk = int(round((wf[r, D + k] - lo) / l0))
+    m0 = max(0, int(math.ceil((xk - reach - lo) / l0 - 0.5)))
+    m1 = min(nk - 1, int(math.floor((xk + reach - lo) / l0 - 0.5)))
+    return m0, m1
+
+
+@njit(**KW)
+def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+    """Eq 27-29: the pressure points of the removed layers, unscaled (the engine multiplies by
+    d/n0): ``(a_i + P~_i) G + rho M g`` in closed form, or the explicit sum with each point's
+    pressure clipped at 0 where the lowest point within reach would be negative."""
+    x0, x1, x2 = _coords(D, i, X)
+    reach = _prm(wf, wi, E_REACH)
+    rb = wi[0, H_RBOX]
+    rt = wi[0, H_RTAB]
+    n = int(wf[rt, T_N])
+    nb = wi[0, H_NB]
+    any_box = False
+    G0 = G1 = G2 = 0.0
+    M00 = M01 = M02 = M11 = M12 = M22 = 0.0
+    for b in range(nb):
+        if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, reach):
+            continue
+        any_box = True
+        for s in range(1 << D):
+            ok, base, f0, f1, f2, sign = _orthant_cell(D, wf, wi, rb + b, s, x0, x1, x2)
+            if ok:
+                G0 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G)
+                G1 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 1)
+                if D == 2:
+                    M00 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 2)
+                    M01 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 3)
+                    M11 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 4)
+                else:
+                    G2 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 2)
+                    M00 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 3)
+                    M01 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 4)
+                    M02 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 5)
+                    M11 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 6)
+                    M12 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 7)
+                    M22 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 8)
+    r0 = r1 = r2_ = 0.0
+    if any_box:
+        l0 = _prm(wf, wi, E_L0)
+        rho = _prm(wf, wi, E_RHO)
+        re = _prm(wf, wi, E_REG)
+        re2 = re * re
+        floor = _prm(wf, wi, E_FLOOR)
+        g0, g1, g2 = _prm(wf, wi, E_G0), _prm(wf, wi, E_G1), _prm(wf, wi, E_G2)
+        # P~_i: the first-layer wall particles' pressures carried hydrostatically to x_i
+        sw = 0.0
+        sp = 0.0
+        for q in range(qa, qb):
+            j = nbr[q]
+            d0 = X[0, j] - x0
+            d1 = X[1, j] - x1
+            r2 = d0 * d0 + d1 * d1
+            h = -(g0 * d0 + g1 * d1)
+            if D > 2:
+                d2 = X[2, j] - x2
+                r2 += d2 * d2
+                h -= g2 * d2
+            if r2 < re2:
+                w = re / max(math.sqrt(r2), floor) - 1.0
+                sw += w
+                sp += w * (P[j] + rho * h)
+        p_wall = sp / sw if sw > 0.0 else P[i]
+        if grad_model == 0:
+            a = P[i]
+        elif grad_model == 1:
+            a = -pmin[i]
+        else:
+            a = P[i] - 2.0 * pmin[i]
+        # the lowest pressure point within reach (one_layer._lowest_point_pressure)
+        low = math.inf
+        for b in range(nb):
+            if wi[1 + b, 0] != 0:
+                continue
+            r = rb + b
+            v = 0.0
+            empty = False
+            for k in range(D):
+                xk = x0 if k == 0 else (x1 if k == 1 else x2)
+                gk = g0 if k == 0 else (g1 if k == 1 else g2)
+                m0, m1 = _box_range(wf, r, D, k, xk, re, l0)
+                if m1 < m0:
+                    empty = True
+                m = m0 if gk > 0.0 else m1
+                v += gk * (wf[r, k] + (m + 0.5) * l0 - xk)
+            if not empty:
+                low = min(low, p_wall + rho * v)
+        if low >= 0.0:
+            base = a + p_wall
+            G0 /= l0
+            G1 /= l0
+            G2 /= l0
+            if D == 2:
+                r0 = base * G0 + rho * (M00 * g0 + M01 * g1)
+                r1 = base * G1 + rho * (M01 * g0 + M11 * g1)
+            else:
+                r0 = base * G0 + rho * (M00 * g0 + M01 * g1 + M02 * g2)
+                r1 = base * G1 + rho * (M01 * g0 + M11 * g1 + M12 * g2)
+                r2_ = base * G2 + rho * (M02 * g0 + M12 * g1 + M22 * g2)
+        else:
+            for b in range(nb):
+                if wi[1 + b, 0] != 0:
+                    continue
+                r = rb + b
+                a0, b0 = _box_range(wf, r, D, 0, x0, re, l0)
+                a1, b1 = _box_range(wf, r, D, 1, x1, re, l0)
+                a2, b2 = 0, 0
+                if D > 2:
+                    a2, b2 = _box_range(wf, r, D, 2, x2, re, l0)
+                for ma in range(a0, b0 + 1):
+                    e0 = wf[r, 0] + (ma + 0.5) * l0 - x0
+                    for mb in range(a1, b1 + 1):
+                        e1 = wf[r, 1] + (mb + 0.5) * l0 - x1
+                        for mc in range(a2, b2 + 1):
+                            e2 = wf[r, 2] + (mc + 0.5) * l0 - x2 if D > 2 else 0.0
+                            rr = e0 * e0 + e1 * e1 + e2 * e2
+                            h = g0 * e0 + g1 * e1 + g2 * e2
+                            if rr < re2 and rr > 0.0:
+                                pv = max(p_wall + rho * h, 0.0)
+                                f = (a + pv) * (re / math.sqrt(rr) - 1.0) / rr
+                                r0 += f * e0
+                                r1 += f * e1
+                                r2_ += f * e2
+    return r0, r1, r2_
+
+
+@njit(**KW)
+def _ol_constrain(D, i, X, U, slot, record, wf, wi):
+    """``f_imp`` (``one_layer.impermeability_kernel``): a particle facing a wall element closer
+    than d_min goes back to d_min and reverses (1 + e) of its velocity towards the wall; with
+    ``record`` the closest approach before the correction and the activations are kept."""
+    x0, x1, x2 = _coords(D, i, X)
+    dmin = _prm(wf, wi, E_DMIN)
+    band = _prm(wf, wi, E_L0)
+    rest = _prm(wf, wi, E_REST)
+    rpl = wi[0, H_RPLANE]
+    closest = math.inf
+    hits = 0
+    for e in range(wi[0, H_NE]):
+        rp = rpl + e
+        pd = -wf[rp, D] + wf[rp, 0] * x0 + wf[rp, 1] * x1
+        if D > 2:
+            pd += wf[rp, 2] * x2
+        if abs(pd) >= band:  # cheap rejection: farther than l0
+            continue
+        s, out2 = _element_distance(D, wf, wi, e, x0, x1, x2)
+        if out2 > 0.0:
+            continue
+        if s < closest:
+            closest = s
+        if s < dmin:
+            n0, n1 = wf[rp, 0], wf[rp, 1]
+            n2 = wf[rp, 2] if D > 2 else 0.0
+            x0 += (dmin - s) * n0
+            x1 += (dmin - s) * n1
+            un = U[0, i] * n0 + U[1, i] * n1
+            if D > 2:
+                x2 += (dmin - s) * n2
+                un += U[2, i] * n2
+            if un < 0.0:
+                U[0, i] -= (1.0 + rest) * un * n0
+                U[1, i] -= (1.0 + rest) * un * n1
+                if D > 2:
+                    U[2, i] -= (1.0 + rest) * un * n2
+            hits += 1
+            X[0, i] = x0
+            X[1, i] = x1
+            if D > 2:
+                X[2, i] = x2
+    if record:
+        if hits > 0:
+            rc = wi[0, H_RCONT] + slot // WI_W
+            wi[rc, slot % WI_W] += hits
+        if closest < math.inf:
+            nc = wi[0, H_NC]
+            rw = wi[0, H_RWMIN] + slot // nc
+            if closest < wf[rw, slot % nc]:
+                wf[rw, slot % nc] = closest
+
+
+# -- the hooks the engine calls -------------------------------------------------------------------
+@njit(inline="always", **KW)
 def density_term(code, D, i, X, wf, wi):
-    return 0.0
+    v = 0.0
+    if code == ONE_LAYER:
+        v = _ol_density(D, i, X, wf, wi)
+    return v
 
 
-@njit(inline="always", cache=True)
+@njit(inline="always", **KW)
 def laplacian_term(code, D, i, X, U, wf, wi):
-    return 0.0, 0.0, 0.0
+    v0 = v1 = v2 = 0.0
+    if code == ONE_LAYER:
+        v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi)
+    return v0, v1, v2
 
 
-@njit(inline="always", cache=True)
-def gradient_term(code, D, i, X, P, wf, wi):
-    return 0.0, 0.0, 0.0
+@njit(inline="always", **KW)
+def gradient_term(code, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+    v0 = v1 = v2 = 0.0
+    if code == ONE_LAYER:
+        v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
+    return v0, v1, v2
 
 
-@njit(inline="always", cache=True)
+@njit(inline="always", **KW)
 def collision_term(code, D, i, X, U, dist, restitution, wf, wi):
     return 0.0, 0.0, 0.0, False
+
+
+@njit(inline="always", **KW)
+def constrain_term(code, D, i, X, U, slot, record, wf, wi):
+    if code == ONE_LAYER:
+        _ol_constrain(D, i, X, U, slot, record, wf, wi)
