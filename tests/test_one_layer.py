@@ -393,23 +393,33 @@ def test_dam_break_one_layer_keeps_every_particle(tmp_path):
     assert res.probes["front"][-1] > 0.8  # the surge reached the far wall
 
 
-def _one_layer_run(threads):
+def _one_layer_run(threads, engine):
     numba.set_num_threads(threads)
     try:
-        sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "wall.model": "one-layer"}))
-        sim.neighbours.build(sim.particles.x, sim.particles.kind)
-        for _ in range(200):
-            sim.step(sim.timestep(sim.umax))
-        return sim.particles
+        sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "wall.model": "one-layer"}), engine=engine)
+        if engine:  # through the impact: the impermeability acts
+            sim.advance_engine(np.inf, max_steps=2500)
+        else:
+            sim.neighbours.build(sim.particles.x, sim.particles.kind)
+            for _ in range(200):
+                sim.step(sim.timestep(sim.umax))
+        return sim
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
 
-def test_one_layer_bit_identical_on_one_and_two_threads():
+@pytest.mark.parametrize("engine", [True, False])
+def test_one_layer_bit_identical_on_one_and_two_threads(engine):
+    """The engine (2500 steps, with impermeability activations) and the reference step (200)."""
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 threads")
-    a, b = _one_layer_run(1), _one_layer_run(2)
+    sa, sb = _one_layer_run(1, engine), _one_layer_run(2, engine)
+    a, b = sa.particles, sb.particles
     assert np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u) and np.array_equal(a.pressure, b.pressure)
+    assert np.array_equal(sa.wall_terms.wall_min, sb.wall_terms.wall_min)
+    assert np.array_equal(sa.wall_terms.contacts, sb.wall_terms.contacts)
+    if engine:
+        assert sa.wall_terms.contacts.sum() > 0
 
 
 @pytest.mark.parametrize("case", ["dambreak", "hydrostatic"])

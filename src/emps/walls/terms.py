@@ -32,6 +32,8 @@ The one-layer terms are ordinary compiled functions called from the hooks, not i
 passes: that keeps the passes' compilation short, and inlining their inner loops into a
 ``prange`` body with a reduction trips a numba bug (numba/numba#10132, "unexpected cycle in
 lookup()").
+Numba's cache does not track this module for the engine's passes that inline the hooks: after
+editing it, touch ``engine.py`` (or clear its cache), or the passes keep the old hooks.
 
 **One-layer wall (code 1).** The same terms as the reference step's hooks in
 ``walls/one_layer.py`` (docs/method.md, "Walls", "one-layer"), evaluated per particle from its
