@@ -1,6 +1,6 @@
 """Where the time of one step goes: each pass of the engine (and of the reference step) timed alone.
 
-    python benchmarks/profile_step.py [--l0 0.012] [--threads 2] [--radius 3.5] [--reference]
+    python benchmarks/profile_step.py [--l0 0.012] [--threads 2] [--radius 3.5] [--reference] [--wall one-layer]
 
 Runs the dam break for 200 steps (so the particles are mixed), then times every pass many times
 on the same state and prints microseconds per call, per particle and per pair; best of 5.
@@ -35,6 +35,7 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=numba.config.NUMBA_NUM_THREADS)
     ap.add_argument("--radius", type=float, default=3.5, help="re / l0 of all three operators")
     ap.add_argument("--reference", action="store_true", help="also profile the reference step (stepper)")
+    ap.add_argument("--wall", default="particles", help="wall model (particles, one-layer)")
     ap.add_argument("--cpu", action="store_true",
                     help="time the calling thread's CPU time instead of wall time (with --threads 1: robust on a busy machine)")
     a = ap.parse_args(argv)
@@ -47,7 +48,7 @@ def main(argv=None):
 
     r = a.radius
     case = load_case("dambreak", {"resolution.l0": a.l0, "kernel.radius_density": r, "kernel.radius_gradient": r,
-                                  "kernel.radius_laplacian": r})
+                                  "kernel.radius_laplacian": r, "wall.model": a.wall})
     sim = Simulation(case)
     sim.compile()
     sim.advance_engine(np.inf, max_steps=200)
@@ -78,7 +79,7 @@ def main(argv=None):
 
     res["whole step (driver, rebuilds included)"] = best(steps, 1) / step_reps
     pairs = int(eng.cnt[2, :n_act].sum())
-    print(f"dam break l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
+    print(f"dam break ({a.wall} wall) l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
           f"{p.n_dummy} dummy particles; list {pairs / n_act:.1f} entries per fluid row, stride {st}")
     print(f"{'pass':52s} {'us/call':>10s} {'ns/fluid':>9s} {'ns/entry':>9s}")
     for k, v in res.items():
