@@ -33,7 +33,8 @@ passes: that keeps the passes' compilation short, and inlining their inner loops
 ``prange`` body with a reduction trips a numba bug (numba/numba#10132, "unexpected cycle in
 lookup()").
 Numba's cache does not track this module for the engine's passes that inline the hooks: after
-editing it, touch ``engine.py`` (or clear its cache), or the passes keep the old hooks.
+editing it, clear the cache of ``engine.py`` (``src/emps/__pycache__/engine.*.nb*``; numba keys it on
+that file's content), or the passes keep the old hooks.
 
 **One-layer wall (code 1).** The same terms as the reference step's hooks in
 ``walls/one_layer.py`` (docs/method.md, "Walls", "one-layer"), evaluated per particle from its
@@ -139,6 +140,47 @@ def _orthant_cell(D, wf, wi, r, s, x0, x1, x2):
 
 
 @njit(inline="always", **KW)
+def _table_geometry(wf, wi):
+    """(y0, y_per, nodes per l0, nodes per axis, 1/l0) of the orthant table."""
+    rt = wi[0, H_RTAB]
+    return wf[rt, T_Y0], wf[rt, T_YPER], wf[rt, T_NPL], int(wf[rt, T_N]), _prm(wf, wi, E_INV_L0)
+
+
+@njit(inline="always", **KW)
+def _axis_pair(xk, lo, hi, inv_l0, y0, y_per, npl, n):
+    """Table index and fraction along one axis for the box's lower and upper face."""
+    il, fl = _axis((xk - lo) * inv_l0, y0, y_per, npl, n)
+    ih, fh = _axis((xk - hi) * inv_l0, y0, y_per, npl, n)
+    return il, fl, ih, fh
+
+
+@njit(inline="always", **KW)
+def _box_axes(D, wf, r, x0, x1, x2, y0, y_per, npl, n, inv_l0):
+    """Per-axis table positions of the point against the faces of the box in wf row r."""
+    a = _axis_pair(x0, wf[r, 0], wf[r, D], inv_l0, y0, y_per, npl, n)
+    b = _axis_pair(x1, wf[r, 1], wf[r, D + 1], inv_l0, y0, y_per, npl, n)
+    c = (0, 0.0, 0, 0.0)
+    if D > 2:
+        c = _axis_pair(x2, wf[r, 2], wf[r, 5], inv_l0, y0, y_per, npl, n)
+    return a, b, c
+
+
+@njit(inline="always", **KW)
+def _pick(D, s, a, b, c, n):
+    """Orthant s (bit k: upper face along axis k) from ``_box_axes``: (valid, node, f0, f1, f2, sign)."""
+    i0, f0 = (a[2], a[3]) if s & 1 else (a[0], a[1])
+    i1, f1 = (b[2], b[3]) if (s >> 1) & 1 else (b[0], b[1])
+    i2, f2 = 0, 0.0
+    par = (s & 1) + ((s >> 1) & 1)
+    if D > 2:
+        i2, f2 = (c[2], c[3]) if (s >> 2) & 1 else (c[0], c[1])
+        par += (s >> 2) & 1
+    sign = -1.0 if par & 1 else 1.0
+    base = (i0 * n + i1) * n + i2 if D > 2 else i0 * n + i1
+    return (i0 >= 0) & (i1 >= 0) & (i2 >= 0), base, f0, f1, f2, sign
+
+
+@njit(inline="always", **KW)
 def _coords(D, i, X):
     return X[0, i], X[1, i], (X[2, i] if D > 2 else 0.0)
 
@@ -215,13 +257,13 @@ def _ol_density(D, i, X, wf, wi):
     else:
         reach = _prm(wf, wi, E_REACH)
         rb = wi[0, H_RBOX]
-        rt = wi[0, H_RTAB]
-        n = int(wf[rt, T_N])
+        y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
         for b in range(wi[0, H_NB]):
             if not _box_near(D, wf, rb + b, x0, x1, x2, reach):
                 continue
+            ax, bx, cx = _box_axes(D, wf, rb + b, x0, x1, x2, y0, y_per, npl, n, inv_l0)
             for s in range(1 << D):
-                ok, base, f0, f1, f2, sign = _orthant_cell(D, wf, wi, rb + b, s, x0, x1, x2)
+                ok, base, f0, f1, f2, sign = _pick(D, s, ax, bx, cx, n)
                 if ok:
                     z += sign * _tval(D, wf, base, n, f0, f1, f2, C_DENS)
     return z
@@ -233,14 +275,14 @@ def _ol_laplacian(D, i, X, U, wf, wi):
     x0, x1, x2 = _coords(D, i, X)
     reach = _prm(wf, wi, E_REACH)
     rb = wi[0, H_RBOX]
-    rt = wi[0, H_RTAB]
-    n = int(wf[rt, T_N])
+    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
     z = 0.0
     for b in range(wi[0, H_NB]):
         if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, reach):
             continue
+        ax, bx, cx = _box_axes(D, wf, rb + b, x0, x1, x2, y0, y_per, npl, n, inv_l0)
         for s in range(1 << D):
-            ok, base, f0, f1, f2, sign = _orthant_cell(D, wf, wi, rb + b, s, x0, x1, x2)
+            ok, base, f0, f1, f2, sign = _pick(D, s, ax, bx, cx, n)
             if ok:
                 z += sign * _tval(D, wf, base, n, f0, f1, f2, C_LAP)
     z *= _prm(wf, wi, E_LAPSCALE)
@@ -266,8 +308,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
     x0, x1, x2 = _coords(D, i, X)
     reach = _prm(wf, wi, E_REACH)
     rb = wi[0, H_RBOX]
-    rt = wi[0, H_RTAB]
-    n = int(wf[rt, T_N])
+    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
     nb = wi[0, H_NB]
     any_box = False
     G0 = G1 = G2 = 0.0
@@ -276,8 +317,9 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
         if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, reach):
             continue
         any_box = True
+        ax, bx, cx = _box_axes(D, wf, rb + b, x0, x1, x2, y0, y_per, npl, n, inv_l0)
         for s in range(1 << D):
-            ok, base, f0, f1, f2, sign = _orthant_cell(D, wf, wi, rb + b, s, x0, x1, x2)
+            ok, base, f0, f1, f2, sign = _pick(D, s, ax, bx, cx, n)
             if ok:
                 G0 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G)
                 G1 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 1)
@@ -328,7 +370,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
         # the lowest pressure point within reach (one_layer._lowest_point_pressure)
         low = math.inf
         for b in range(nb):
-            if wi[1 + b, 0] != 0:
+            if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, re):  # no point within reach
                 continue
             r = rb + b
             v = 0.0
@@ -357,7 +399,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
                 r2_ = base * G2 + rho * (M02 * g0 + M12 * g1 + M22 * g2)
         else:
             for b in range(nb):
-                if wi[1 + b, 0] != 0:
+                if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, re):
                     continue
                 r = rb + b
                 a0, b0 = _box_range(wf, r, D, 0, x0, re, l0)
@@ -436,12 +478,44 @@ def _ol_constrain(D, i, X, U, slot, record, wf, wi):
                 wf[rw, slot % nc] = closest
 
 
+# -- quick tests, inlined: most particles are out of reach of every wall ---------------------------
+@njit(inline="always", **KW)
+def _near_any_box(D, i, X, wf, wi, density):
+    """Is particle i within the table reach (cube) of a virtual box (``density``: any box, else
+    the pressure-carrying ones)?"""
+    x0, x1, x2 = _coords(D, i, X)
+    reach = _prm(wf, wi, E_REACH)
+    rb = wi[0, H_RBOX]
+    near = False
+    for b in range(wi[0, H_NB]):
+        if density or wi[1 + b, 0] == 0:
+            near = near | _box_near(D, wf, rb + b, x0, x1, x2, reach)
+    return near
+
+
+@njit(inline="always", **KW)
+def _near_any_plane(D, i, X, wf, wi):
+    """Is particle i closer than l0 to the plane of a wall element (``f_imp`` may act or record)?"""
+    x0, x1, x2 = _coords(D, i, X)
+    band = _prm(wf, wi, E_L0)
+    rpl = wi[0, H_RPLANE]
+    near = False
+    for e in range(wi[0, H_NE]):
+        rp = rpl + e
+        pd = -wf[rp, D] + wf[rp, 0] * x0 + wf[rp, 1] * x1
+        if D > 2:
+            pd += wf[rp, 2] * x2
+        near = near | (abs(pd) < band)
+    return near
+
+
 # -- the hooks the engine calls -------------------------------------------------------------------
 @njit(inline="always", **KW)
 def density_term(code, D, i, X, wf, wi):
     v = 0.0
     if code == ONE_LAYER:
-        v = _ol_density(D, i, X, wf, wi)
+        if _prm(wf, wi, E_POLY) != 0.0 or _near_any_box(D, i, X, wf, wi, True):
+            v = _ol_density(D, i, X, wf, wi)
     return v
 
 
@@ -449,7 +523,8 @@ def density_term(code, D, i, X, wf, wi):
 def laplacian_term(code, D, i, X, U, wf, wi):
     v0 = v1 = v2 = 0.0
     if code == ONE_LAYER:
-        v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi)
+        if _near_any_box(D, i, X, wf, wi, False):
+            v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi)
     return v0, v1, v2
 
 
@@ -457,7 +532,8 @@ def laplacian_term(code, D, i, X, U, wf, wi):
 def gradient_term(code, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
     v0 = v1 = v2 = 0.0
     if code == ONE_LAYER:
-        v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
+        if _near_any_box(D, i, X, wf, wi, False):
+            v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
     return v0, v1, v2
 
 
@@ -469,4 +545,5 @@ def collision_term(code, D, i, X, U, dist, restitution, wf, wi):
 @njit(inline="always", **KW)
 def constrain_term(code, D, i, X, U, slot, record, wf, wi):
     if code == ONE_LAYER:
-        _ol_constrain(D, i, X, U, slot, record, wf, wi)
+        if _near_any_plane(D, i, X, wf, wi):
+            _ol_constrain(D, i, X, U, slot, record, wf, wi)
