@@ -45,7 +45,7 @@ from .kernel import lattice_offsets
 from .operators import GRAD_SUM, LAP_STANDARD
 from .particles import OUT
 from .pressure import pressure_of
-from .walls.terms import collision_term, constrain_term, density_term, gradient_term, laplacian_term
+from .walls.terms import WI_W, collision_term, constrain_term, density_term, gradient_term, laplacian_term
 
 # Only reassociation (vectorised sums) and contraction (FMA): results depend on rounding only,
 # never on NaN/inf assumptions, and are the same on any number of threads (same code per row).
@@ -712,8 +712,11 @@ class Engine:
         self.cnt = np.zeros((3, self.n_list), np.int32)
         self.extra: list[np.ndarray] = []
         self.chunk_rows: int | None = None  #: rows per dynamically scheduled chunk (0: static; None: n_fluid / 4 threads)
-        self.wf = np.zeros((1, 1))
-        self.wi = np.zeros((1, 1), np.int64)
+        # Wall-model data (walls/terms.py). A model without engine data gets zero arrays of the
+        # header's size: the compiled hooks only use them under their model code, but LLVM may
+        # hoist the header's loads out of the particle loops, so they must be readable.
+        self.wf = np.zeros((8, 8))
+        self.wi = np.zeros((2, WI_W), np.int64)
         self.fp = np.zeros(N_FP)
         self.ip = np.zeros(N_IP, np.int64)
         self.st = np.zeros(N_ST)
