@@ -2,7 +2,7 @@
 
     python benchmarks/profile_step.py [--l0 0.012] [--threads 2] [--radius 3.5] [--reference] [--wall one-layer]
 
-Runs the dam break for 200 steps (so the particles are mixed), then times every pass many times
+Runs the dam break for 200 steps (``--steps``; so the particles are mixed), then times every pass many times
 on the same state and prints microseconds per call, per particle and per pair; best of 5.
 """
 
@@ -36,6 +36,7 @@ def main(argv=None):
     ap.add_argument("--radius", type=float, default=3.5, help="re / l0 of all three operators")
     ap.add_argument("--reference", action="store_true", help="also profile the reference step (stepper)")
     ap.add_argument("--wall", default="particles", help="wall model (particles, one-layer)")
+    ap.add_argument("--steps", type=int, default=200, help="steps run before the passes are timed")
     ap.add_argument("--cpu", action="store_true",
                     help="time the calling thread's CPU time instead of wall time (with --threads 1: robust on a busy machine)")
     a = ap.parse_args(argv)
@@ -51,7 +52,7 @@ def main(argv=None):
                                   "kernel.radius_laplacian": r, "wall.model": a.wall})
     sim = Simulation(case)
     sim.compile()
-    sim.advance_engine(np.inf, max_steps=200)
+    sim.advance_engine(np.inf, max_steps=a.steps)
     eng = sim.engine
     p = sim.particles
     n_act = int(eng.si[E.J_NACT])

@@ -480,9 +480,70 @@ class OneLayerWall:
             wi[1:1 + nt, 2:5] = t.poly_exp
         contacts = wi[n_rows:].reshape(-1)[:nf]
         contacts[:] = t.contacts
+        mask, m_lo, m_h = self._near_wall_mask(t, e[T.E_REACH])
+        r_mask = len(wi)
+        wi = np.concatenate([wi, np.zeros((-(-mask.size // T.WI_W), T.WI_W), np.int64)])
+        wi[r_mask:].reshape(-1)[: mask.size] = mask.reshape(-1)
+        contacts = wi[n_rows:n_rows + -(-nf // T.WI_W)].reshape(-1)[:nf]
+        h = wi[0]
+        h[T.H_RMASK] = r_mask
+        h[T.H_MD0:T.H_MD0 + d] = mask.shape
+        h[T.H_MD0 + d:T.H_MD2 + 1] = 1
+        for k, v in ((T.E_MLO0, m_lo[0]), (T.E_MLO1, m_lo[1]), (T.E_MLO2, m_lo[2] if d > 2 else 0.0),
+                     (T.E_MINV, 1.0 / m_h)):
+            wf[r_prm + k // T.PER_ROW, k % T.PER_ROW] = v
         self._terms = t._replace(wall_min=wall_min, contacts=contacts)
         self._engine = (wf, wi)
         return self._engine
+
+    def _near_wall_mask(self, t, reach):
+        """The engine's near-wall mask (``walls.terms``, ``MASK_*``): a grid of cells of l0 (2D) or
+        2 l0 (3D) over the walls; a cell gets a bit when some point of it could pass the exact test
+        of a term: within ``reach`` (cube) of a virtual box (any / pressure-carrying), or within l0
+        of an element's plane while facing it (``f_imp``). Conservative: one cell of margin around
+        each region; the terms themselves still make the exact tests. Returns (mask [d dims],
+        lower corner [3] m, cell size m)."""
+        from scipy.optimize import linprog
+
+        from . import terms as T
+
+        d, l0 = self.dim, self.l0
+        hc = l0 if d == 2 else 2.0 * l0
+        regions = []  # (lo [d], hi [d], bits)
+        for b in range(len(t.boxes)):
+            bits = T.MASK_ANY_BOX | (0 if t.dens_only[b] else T.MASK_PRESSURE_BOX)
+            regions.append((t.boxes[b, 0] - reach, t.boxes[b, 1] + reach, bits))
+        band = l0
+        for e in range(len(t.planes)):
+            n, o = t.planes[e, :d], t.planes[e, d]
+            a_ub = [n, -n] + [-t.edges[e, j, :d] for j in range(t.counts[e])]
+            b_ub = [o + band, -(o - band)] + [-t.edges[e, j, d] for j in range(t.counts[e])]
+            lo, hi = np.full(d, -np.inf), np.full(d, np.inf)
+            for k in range(d):  # the bounding box of {x : |n.x - o| <= l0, facing}: 2 d linear programs
+                c = np.zeros(d)
+                c[k] = 1.0
+                for sign, out in ((1.0, lo), (-1.0, hi)):
+                    r = linprog(sign * c, A_ub=np.array(a_ub), b_ub=np.array(b_ub), bounds=[(None, None)] * d,
+                                method="highs")
+                    if r.status == 0:
+                        out[k] = r.x[k]
+            regions.append((lo, hi, T.MASK_ELEMENT))
+        finite = [(lo, hi) for lo, hi, _ in regions if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))]
+        if not finite:
+            return np.zeros((1,) * d, np.int64), np.zeros(3), hc
+        g_lo = np.min([lo for lo, _ in finite], axis=0) - 2 * hc
+        g_hi = np.max([hi for _, hi in finite], axis=0) + 2 * hc
+        dims = np.maximum(1, np.ceil((g_hi - g_lo) / hc).astype(np.int64))
+        mask = np.zeros(dims, np.int64)
+        for lo, hi, bits in regions:
+            lo = np.where(np.isfinite(lo), lo, g_lo)
+            hi = np.where(np.isfinite(hi), hi, g_hi)
+            i0 = np.clip(np.floor((lo - g_lo) / hc).astype(np.int64) - 1, 0, dims - 1)
+            i1 = np.clip(np.floor((hi - g_lo) / hc).astype(np.int64) + 1, 0, dims - 1)
+            mask[tuple(slice(a, b + 1) for a, b in zip(i0, i1))] |= bits
+        m_lo = np.zeros(3)
+        m_lo[:d] = g_lo
+        return mask, m_lo, hc
 
     def describe(self) -> dict:
         out = {"model": self.name, "wall_layers": 1, "dummy_layers": 0,

@@ -47,7 +47,10 @@ element edge (e, c; ``M`` rows per element), the table geometry ``tab``, the par
 (4 per row), the polynomial coefficients (4 per row) and the closest-approach diagnostic
 (``n_comp`` per row, by original particle index). ``wi``: row 0 the header ``H_*``; rows 1..
 column 0 the density-only flags of the boxes, column 1 the edge counts of the elements, columns
-2-4 the polynomial exponents; then the impermeability counts (``WI_W`` per row, by original index).
+2-4 the polynomial exponents; then the impermeability counts (``WI_W`` per row, by original index),
+then the near-wall mask (``WI_W`` cells per row): a grid over the walls whose cells hold which of
+the terms can be non-zero there (``MASK_*``), so that particles away from the walls, most of them,
+skip the terms after one look-up.
 """
 
 from __future__ import annotations
@@ -60,18 +63,22 @@ WALL_TERMS = {"particles": 0, "one-layer": 1}
 ONE_LAYER = 1
 
 # wi header (row 0)
-H_NB, H_NE, H_M, H_NT, H_RBOX, H_RPLANE, H_REDGE, H_RTAB, H_RPRM, H_RPOLY, H_RWMIN, H_RCONT, H_NC = range(13)
-WI_W = 16  #: width of wi (header entries, and counts per row of the contacts block)
+(H_NB, H_NE, H_M, H_NT, H_RBOX, H_RPLANE, H_REDGE, H_RTAB, H_RPRM, H_RPOLY, H_RWMIN, H_RCONT, H_NC, H_RMASK, H_MD0, H_MD1,
+ H_MD2) = range(17)
+WI_W = 32  #: width of wi (header entries, and counts per row of the contacts block)
 # parameters (wf rows from H_RPRM, 4 per row: entry k at [H_RPRM + k // 4, k % 4])
 (E_L0, E_INV_L0, E_LAPSCALE, E_RHO, E_REG, E_FLOOR, E_DMIN, E_REST, E_BAND, E_POLY, E_G0, E_G1, E_G2,
- E_REACH) = range(14)
-N_E = 14
+ E_REACH, E_MLO0, E_MLO1, E_MLO2, E_MINV) = range(18)
+N_E = 18
+# bits of the near-wall mask (a coarse grid over the walls, built by the wall model at set-up)
+MASK_ANY_BOX, MASK_PRESSURE_BOX, MASK_ELEMENT = 1, 2, 4
 PER_ROW = 4
 # table geometry (row H_RTAB), as ``walls.lattice`` ``tab``
 T_Y0, T_H, T_N, T_YPER, T_REMAX, T_NPL = range(6)
 C_DENS, C_LAP, C_G = 0, 1, 2
 
-KW = dict(cache=True, error_model="numpy")
+# the engine's flags (engine.FASTMATH): reassociation and contraction only, results depend on rounding only
+KW = dict(cache=True, error_model="numpy", fastmath={"reassoc", "nsz", "contract"})
 
 
 # -- accessors -----------------------------------------------------------------------------------
@@ -367,9 +374,12 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
             a = -pmin[i]
         else:
             a = P[i] - 2.0 * pmin[i]
-        # the lowest pressure point within reach (one_layer._lowest_point_pressure)
+        # the lowest pressure point within reach (one_layer._lowest_point_pressure); the points lie
+        # in the cube of half-width re around x_i, so p_wall - rho re sum|g_k| bounds it from
+        # below: when that bound is positive (a margin covers rounding), the search is skipped
         low = math.inf
-        for b in range(nb):
+        bound = p_wall - rho * re * (abs(g0) + abs(g1) + abs(g2)) * (1.0 + 1e-9)
+        for b in range(nb if bound < 0.0 else 0):
             if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, re):  # no point within reach
                 continue
             r = rb + b
@@ -480,6 +490,27 @@ def _ol_constrain(D, i, X, U, slot, record, wf, wi):
 
 # -- quick tests, inlined: most particles are out of reach of every wall ---------------------------
 @njit(inline="always", **KW)
+def _mask(D, i, X, wf, wi):
+    """Bits ``MASK_*`` of the near-wall mask cell of particle i: a conservative superset of where
+    each exact test below can succeed (0 outside the mask's grid, and for a non-finite position)."""
+    inv = _prm(wf, wi, E_MINV)
+    x0 = (X[0, i] - _prm(wf, wi, E_MLO0)) * inv
+    x1 = (X[1, i] - _prm(wf, wi, E_MLO1)) * inv
+    x2 = (X[2, i] - _prm(wf, wi, E_MLO2)) * inv if D > 2 else 0.0
+    d0, d1, d2 = wi[0, H_MD0], wi[0, H_MD1], wi[0, H_MD2]
+    inside = (x0 >= 0.0) & (x0 < d0) & (x1 >= 0.0) & (x1 < d1)
+    if D > 2:
+        inside = inside & (x2 >= 0.0) & (x2 < d2)
+    bits = 0
+    if inside:
+        c = int(x0) * d1 + int(x1)
+        if D > 2:
+            c = c * d2 + int(x2)
+        bits = wi[wi[0, H_RMASK] + c // WI_W, c % WI_W]
+    return bits
+
+
+@njit(inline="always", **KW)
 def _near_any_box(D, i, X, wf, wi, density):
     """Is particle i within the table reach (cube) of a virtual box (``density``: any box, else
     the pressure-carrying ones)?"""
@@ -514,7 +545,7 @@ def _near_any_plane(D, i, X, wf, wi):
 def density_term(code, D, i, X, wf, wi):
     v = 0.0
     if code == ONE_LAYER:
-        if _prm(wf, wi, E_POLY) != 0.0 or _near_any_box(D, i, X, wf, wi, True):
+        if _prm(wf, wi, E_POLY) != 0.0 or (_mask(D, i, X, wf, wi) & MASK_ANY_BOX):
             v = _ol_density(D, i, X, wf, wi)
     return v
 
@@ -523,7 +554,7 @@ def density_term(code, D, i, X, wf, wi):
 def laplacian_term(code, D, i, X, U, wf, wi):
     v0 = v1 = v2 = 0.0
     if code == ONE_LAYER:
-        if _near_any_box(D, i, X, wf, wi, False):
+        if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
             v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi)
     return v0, v1, v2
 
@@ -532,7 +563,7 @@ def laplacian_term(code, D, i, X, U, wf, wi):
 def gradient_term(code, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
     v0 = v1 = v2 = 0.0
     if code == ONE_LAYER:
-        if _near_any_box(D, i, X, wf, wi, False):
+        if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
             v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
     return v0, v1, v2
 
@@ -545,5 +576,5 @@ def collision_term(code, D, i, X, U, dist, restitution, wf, wi):
 @njit(inline="always", **KW)
 def constrain_term(code, D, i, X, U, slot, record, wf, wi):
     if code == ONE_LAYER:
-        if _near_any_plane(D, i, X, wf, wi):
+        if _mask(D, i, X, wf, wi) & MASK_ELEMENT:
             _ol_constrain(D, i, X, U, slot, record, wf, wi)
