@@ -112,3 +112,44 @@ def test_engine_initial_density_includes_the_removed_layers():
     assert nr.min() < 0.9 * nr.max()  # free-surface particles; and the wall rows are covered:
     wall_rows = ref.particles.x[: ref.particles.n_fluid, 0] < 0.02
     assert nr[wall_rows].min() > 0.5 * nr.max()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_near_wall_mask_is_conservative(dim):
+    """The engine skips a particle's wall terms when its near-wall mask cell says no term can act
+    there: at random points over the whole tank and around it, wherever the exact reach tests
+    (virtual box within the table reach, any or pressure-carrying; wall element within l0 while
+    facing it) pass, the mask has the bit; and (2D) it does skip the tank's interior."""
+    from numba import njit
+
+    from emps.walls import terms as T
+
+    @njit
+    def tests(X, wf, wi, out):
+        D = X.shape[0]
+        for i in range(X.shape[1]):
+            m = T._mask(D, i, X, wf, wi) if D == 3 else T._mask(2, i, X, wf, wi)
+            a = T._near_any_box(D, i, X, wf, wi, True)
+            b = T._near_any_box(D, i, X, wf, wi, False)
+            c = False  # the exact test of f_imp: within l0 of an element's plane while facing it
+            for e in range(wi[0, T.H_NE]):
+                pd, out2 = T._element_distance(D, wf, wi, e, X[0, i], X[1, i], X[2, i] if D == 3 else 0.0)
+                c = c | ((abs(pd) < T._prm(wf, wi, T.E_L0)) & (out2 == 0.0))
+            out[0, i] = m
+            out[1, i] = (1 if a else 0) | (2 if b else 0) | (4 if c else 0)
+
+    case = load_case("dambreak", COARSE) if dim == 2 else _column_3d()
+    sim = Simulation(case)
+    wf, wi = sim.engine.wf, sim.engine.wi
+    tank = np.asarray(case.geometry.tank)
+    rng = np.random.default_rng(3)
+    X = np.ascontiguousarray((rng.uniform(-0.2, 1.2, (200_000 if dim == 2 else 400_000, dim)) * tank).T)
+    out = np.zeros((2, X.shape[1]), np.int64)
+    tests(X, wf, wi, out)
+    exact, mask = out[1], out[0]
+    for bit in (T.MASK_ANY_BOX, T.MASK_PRESSURE_BOX, T.MASK_ELEMENT):
+        assert np.all(mask[(exact & bit) != 0] & bit), bit
+        assert (exact & bit).sum() > 100
+    if dim == 2:  # (the small 3D tank is within reach of a wall everywhere)
+        inside = np.all((X.T > 0.3 * tank) & (X.T < 0.7 * tank), axis=1)
+        assert inside.sum() > 1000 and not np.any(mask[inside])

@@ -513,7 +513,7 @@ def _mask(D, i, X, wf, wi):
 @njit(inline="always", **KW)
 def _near_any_box(D, i, X, wf, wi, density):
     """Is particle i within the table reach (cube) of a virtual box (``density``: any box, else
-    the pressure-carrying ones)?"""
+    the pressure-carrying ones)? The exact test that ``_mask`` stands in for (tests)."""
     x0, x1, x2 = _coords(D, i, X)
     reach = _prm(wf, wi, E_REACH)
     rb = wi[0, H_RBOX]
@@ -521,22 +521,6 @@ def _near_any_box(D, i, X, wf, wi, density):
     for b in range(wi[0, H_NB]):
         if density or wi[1 + b, 0] == 0:
             near = near | _box_near(D, wf, rb + b, x0, x1, x2, reach)
-    return near
-
-
-@njit(inline="always", **KW)
-def _near_any_plane(D, i, X, wf, wi):
-    """Is particle i closer than l0 to the plane of a wall element (``f_imp`` may act or record)?"""
-    x0, x1, x2 = _coords(D, i, X)
-    band = _prm(wf, wi, E_L0)
-    rpl = wi[0, H_RPLANE]
-    near = False
-    for e in range(wi[0, H_NE]):
-        rp = rpl + e
-        pd = -wf[rp, D] + wf[rp, 0] * x0 + wf[rp, 1] * x1
-        if D > 2:
-            pd += wf[rp, 2] * x2
-        near = near | (abs(pd) < band)
     return near
 
 
