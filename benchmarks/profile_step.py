@@ -37,6 +37,9 @@ def main(argv=None):
     ap.add_argument("--reference", action="store_true", help="also profile the reference step (stepper)")
     ap.add_argument("--wall", default="particles", help="wall model (particles, one-layer)")
     ap.add_argument("--steps", type=int, default=200, help="steps run before the passes are timed")
+    ap.add_argument("--without-wall-terms", action="store_true",
+                    help="time the passes with the wall model's engine terms switched off (one-layer: what the "
+                         "passes would cost if the wall functions were free; the whole step is not timed then)")
     ap.add_argument("--cpu", action="store_true",
                     help="time the calling thread's CPU time instead of wall time (with --threads 1: robust on a busy machine)")
     a = ap.parse_args(argv)
@@ -69,6 +72,8 @@ def main(argv=None):
         "correct (gradient, u, x, checks)": lambda: E.pass_correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, fp, ip, dt, wf, wi),
         "density of all rows (reference for a full recompute)": lambda: E.pass_density_rows(eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows, n_act, fp, ip, wf, wi),
     }
+    if a.without_wall_terms:
+        ip[E.I_WALL] = 0
     xt, ut = p.xt.copy(), p.ut.copy()
     ids, kind = p.ids.copy(), p.kind.copy()
     res = {k: best(f, reps) for k, f in timings.items()}
@@ -78,9 +83,10 @@ def main(argv=None):
     def steps():
         eng.advance(np.inf, max_steps=step_reps, dt=dt)
 
-    res["whole step (driver, rebuilds included)"] = best(steps, 1) / step_reps
+    if not a.without_wall_terms:
+        res["whole step (driver, rebuilds included)"] = best(steps, 1) / step_reps
     pairs = int(eng.cnt[2, :n_act].sum())
-    print(f"dam break ({a.wall} wall) l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
+    print(f"dam break ({a.wall} wall{', terms off' if a.without_wall_terms else ''}) at step {a.steps}, l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
           f"{p.n_dummy} dummy particles; list {pairs / n_act:.1f} entries per fluid row, stride {st}")
     print(f"{'pass':52s} {'us/call':>10s} {'ns/fluid':>9s} {'ns/entry':>9s}")
     for k, v in res.items():

@@ -29,7 +29,10 @@ Positions and velocities are structure-of-arrays ``[d, n]`` (``Particles.xt`` / 
 Dimension-generic code is compiled once per dimension: each pass branches on ``d`` and calls an
 inlined row function with ``d`` as a constant, which LLVM unrolls and vectorises.
 
-Plug-in point for wall models: ``walls/terms.py`` (per-particle terms added in passes 1, 2, 4).
+Plug-in point for wall models: ``walls/terms.py`` (per-particle terms added in passes 1, 2, 4,
+and a constraint on each particle's own position after the position updates of passes 1 and 4:
+the one-layer wall's ``f_imp``). Speeds are taken before that constraint, moves and the domain
+check after it, as in the reference step.
 """
 
 from __future__ import annotations

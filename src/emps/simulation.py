@@ -63,8 +63,8 @@ class Simulation:
 
     The time loop runs in the fast engine (``emps.engine``: fused passes, many steps per compiled
     call, fluid re-sorted by cell) when the wall model has engine terms (``walls.terms``: the
-    multi-layer particle wall), else, or with ``engine=False``, in the reference two-stage step
-    of ``stepper`` (one step per call; the one-layer wall)."""
+    multi-layer particle wall and the one-layer wall), else, or with ``engine=False``, in the
+    reference two-stage step of ``stepper`` (one step per call)."""
 
     def __init__(self, case: Case, engine: bool = True):
         from .resources import check_memory
