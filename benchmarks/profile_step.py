@@ -1,8 +1,8 @@
 """Where the time of one step goes: each pass of the engine (and of the reference step) timed alone.
 
-    python benchmarks/profile_step.py [--l0 0.012] [--threads 2] [--radius 3.5] [--reference]
+    python benchmarks/profile_step.py [--l0 0.012] [--threads 2] [--radius 3.5] [--reference] [--wall one-layer]
 
-Runs the dam break for 200 steps (so the particles are mixed), then times every pass many times
+Runs the dam break for 200 steps (``--steps``; so the particles are mixed), then times every pass many times
 on the same state and prints microseconds per call, per particle and per pair; best of 5.
 """
 
@@ -35,6 +35,11 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=numba.config.NUMBA_NUM_THREADS)
     ap.add_argument("--radius", type=float, default=3.5, help="re / l0 of all three operators")
     ap.add_argument("--reference", action="store_true", help="also profile the reference step (stepper)")
+    ap.add_argument("--wall", default="particles", help="wall model (particles, one-layer)")
+    ap.add_argument("--steps", type=int, default=200, help="steps run before the passes are timed")
+    ap.add_argument("--without-wall-terms", action="store_true",
+                    help="time the passes with the wall model's engine terms switched off (one-layer: what the "
+                         "passes would cost if the wall functions were free; the whole step is not timed then)")
     ap.add_argument("--cpu", action="store_true",
                     help="time the calling thread's CPU time instead of wall time (with --threads 1: robust on a busy machine)")
     a = ap.parse_args(argv)
@@ -47,10 +52,10 @@ def main(argv=None):
 
     r = a.radius
     case = load_case("dambreak", {"resolution.l0": a.l0, "kernel.radius_density": r, "kernel.radius_gradient": r,
-                                  "kernel.radius_laplacian": r})
+                                  "kernel.radius_laplacian": r, "wall.model": a.wall})
     sim = Simulation(case)
     sim.compile()
-    sim.advance_engine(np.inf, max_steps=200)
+    sim.advance_engine(np.inf, max_steps=a.steps)
     eng = sim.engine
     p = sim.particles
     n_act = int(eng.si[E.J_NACT])
@@ -64,9 +69,11 @@ def main(argv=None):
         "predict (Laplacian, u*, x*)": lambda: E.pass_predict(X, U, eng.X2, eng.U2, eng.Xref, eng.nbr, eng.cnt, st, n_act, fp, ip, dt, wf, wi),
         "density (n, P, collision check)": lambda: E.pass_density(eng.X2, eng.U2, p.number_density, p.pressure, eng.DU, eng.moved, eng.nbr, eng.cnt, st, n_act, fp, ip, wf, wi),
         "walls (wall pressure)": lambda: E.pass_walls(eng.X2, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, fp, ip),
-        "correct (gradient, u, x, checks)": lambda: E.pass_correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, fp, ip, dt, wf, wi),
+        "correct (gradient, u, x, checks)": lambda: E.pass_correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, fp, ip, dt, wf, wi),
         "density of all rows (reference for a full recompute)": lambda: E.pass_density_rows(eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows, n_act, fp, ip, wf, wi),
     }
+    if a.without_wall_terms:
+        ip[E.I_WALL] = 0
     xt, ut = p.xt.copy(), p.ut.copy()
     ids, kind = p.ids.copy(), p.kind.copy()
     res = {k: best(f, reps) for k, f in timings.items()}
@@ -76,9 +83,10 @@ def main(argv=None):
     def steps():
         eng.advance(np.inf, max_steps=step_reps, dt=dt)
 
-    res["whole step (driver, rebuilds included)"] = best(steps, 1) / step_reps
+    if not a.without_wall_terms:
+        res["whole step (driver, rebuilds included)"] = best(steps, 1) / step_reps
     pairs = int(eng.cnt[2, :n_act].sum())
-    print(f"dam break l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
+    print(f"dam break ({a.wall} wall{', terms off' if a.without_wall_terms else ''}) at step {a.steps}, l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
           f"{p.n_dummy} dummy particles; list {pairs / n_act:.1f} entries per fluid row, stride {st}")
     print(f"{'pass':52s} {'us/call':>10s} {'ns/fluid':>9s} {'ns/entry':>9s}")
     for k, v in res.items():

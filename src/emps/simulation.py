@@ -63,8 +63,8 @@ class Simulation:
 
     The time loop runs in the fast engine (``emps.engine``: fused passes, many steps per compiled
     call, fluid re-sorted by cell) when the wall model has engine terms (``walls.terms``: the
-    multi-layer particle wall), else, or with ``engine=False``, in the reference two-stage step
-    of ``stepper`` (one step per call; the one-layer wall)."""
+    multi-layer particle wall and the one-layer wall), else, or with ``engine=False``, in the
+    reference two-stage step of ``stepper`` (one step per call)."""
 
     def __init__(self, case: Case, engine: bool = True):
         from .resources import check_memory
@@ -113,6 +113,8 @@ class Simulation:
         self.out_log: list[dict] = []
         use = engine and (getattr(self.wall, "engine_code", None) is not None or case.wall.model in WALL_TERMS)
         self.engine = Engine(self) if use else None
+        if self.engine is not None:  # a wall model's diagnostics may now live in the engine's data
+            self.wall_terms = getattr(self.wall, "_terms", self.wall_terms)
 
     # time, step count and largest speed live in the engine's state when there is one
     @property
