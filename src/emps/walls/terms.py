@@ -32,9 +32,10 @@ The one-layer terms are ordinary compiled functions called from the hooks, not i
 passes: that keeps the passes' compilation short, and inlining their inner loops into a
 ``prange`` body with a reduction trips a numba bug (numba/numba#10132, "unexpected cycle in
 lookup()").
-Numba's cache does not track this module for the engine's passes that inline the hooks: after
-editing it, clear the cache of ``engine.py`` (``src/emps/__pycache__/engine.*.nb*``; numba keys it on
-that file's content), or the passes keep the old hooks.
+Numba's cache does not track this module for the engine's passes that inline the hooks (it keys a
+function on its own file only); emps therefore keeps the cache in a folder named by a hash of all
+its sources (``emps/__init__.py``), so that an edit here starts a fresh cache instead of loading
+passes with the old hooks.
 
 **One-layer wall (code 1).** The same terms as the reference step's hooks in
 ``walls/one_layer.py`` (docs/method.md, "Walls", "one-layer"), evaluated per particle from its
