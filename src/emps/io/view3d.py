@@ -1,0 +1,59 @@
+"""PNG picture of a 3D run: a perspective view of the fluid coloured by pressure, beside a
+vertical slice through the middle of the tank's width."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..particles import DUMMY, FLUID, WALL  # noqa: E402
+
+
+def _box_edges(lo, hi):
+    """The 12 edges of an axis-aligned box as pairs of 3D points."""
+    c = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1], lo[2] if i & 4 == 0 else hi[2]]
+                  for i in range(8)])
+    return [(c[a], c[b]) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+
+
+def write_view3d(path: Path, particles, t: float, l0: float, pmax: float, title: str = "",
+                 boxes: list[tuple[list[float], list[float]]] = ()) -> None:
+    x, kind, p = particles.x, particles.kind, particles.pressure
+    fluid = kind == FLUID
+    walls = (kind == WALL) | (kind == DUMMY)
+    fig = plt.figure(figsize=(13, 5.2), dpi=100)
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    xf, pf = x[fluid], p[fluid]
+    if len(xf) > 60000:  # keep the picture quick to draw: an even subsample
+        sel = np.linspace(0, len(xf) - 1, 60000).astype(int)
+        xf, pf = xf[sel], pf[sel]
+    sc = ax.scatter(xf[:, 0], xf[:, 1], xf[:, 2], c=pf, cmap="jet", vmin=0, vmax=pmax, s=2, linewidths=0,
+                    depthshade=False)
+    for lo, hi in boxes:
+        for a, b in _box_edges(lo, hi):
+            ax.plot(*zip(a, b), color="0.3", lw=0.8)
+    span = np.ptp(x[walls | fluid], axis=0) if (walls | fluid).any() else np.ones(3)
+    ax.set_box_aspect(np.maximum(span, 1e-9))
+    ax.view_init(elev=28, azim=-60)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"{title}  t = {t:.3f} s".strip())
+    ax2 = fig.add_subplot(1, 2, 2)
+    mid = 0.5 * (x[:, 1].min() + x[:, 1].max())
+    sl = np.abs(x[:, 1] - mid) < 0.5 * l0 + 1e-12
+    size = max(0.5, (72 * 6.0 / max(span[0], 1e-12) * l0) ** 2 * 0.6)
+    ax2.scatter(x[walls & sl, 0], x[walls & sl, 2], s=size, c="0.6", marker="s", linewidths=0)
+    ax2.scatter(x[fluid & sl, 0], x[fluid & sl, 2], s=size, c=p[fluid & sl], cmap="jet", vmin=0, vmax=pmax, linewidths=0)
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("x (m)")
+    ax2.set_ylabel("z (m)")
+    ax2.set_title(f"slice y = {mid:.3f} m")
+    fig.colorbar(sc, ax=[ax, ax2], label="pressure (Pa)", fraction=0.025, pad=0.02)
+    fig.savefig(path)
+    plt.close(fig)
