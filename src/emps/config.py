@@ -146,6 +146,7 @@ class Block(Section):
 class GeometryCfg(Section):
     tank: list[Positive]  #: m, inner size of the tank (origin at the inner bottom-left corner)
     fluid: list[Block]
+    obstacles: list[Block] = []  #: m, solid boxes inside the tank (walls/obstacles.py)
 
 
 class Probe(Section):
@@ -222,6 +223,17 @@ class Case(Section):
                 raise _KeyError(key, f"fluid block {blk.min}..{blk.max} lies outside the tank {self.geometry.tank}")
             if any(hi - lo < self.resolution.l0 * (1 - 1e-9) for lo, hi in zip(blk.min, blk.max)):
                 raise _KeyError(key, f"fluid block is thinner than one particle spacing l0 = {self.resolution.l0}")
+        for b, blk in enumerate(self.geometry.obstacles):
+            key = f"geometry.obstacles.{b}"
+            if len(blk.min) != d or len(blk.max) != d:
+                raise _KeyError(key, f"min and max need {d} components")
+            if any(lo >= hi for lo, hi in zip(blk.min, blk.max)):
+                raise _KeyError(key, "min must be below max in every direction")
+            tol = 1e-9
+            if any(lo < -tol or hi > t + tol for lo, hi, t in zip(blk.min, blk.max, self.geometry.tank)):
+                raise _KeyError(key, f"obstacle {blk.min}..{blk.max} lies outside the tank {self.geometry.tank}")
+            if any(hi - lo < 2 * self.resolution.l0 * (1 - 1e-9) for lo, hi in zip(blk.min, blk.max)):
+                raise _KeyError(key, f"obstacle is thinner than two particle spacings 2 l0 = {2 * self.resolution.l0:g}")
         if any(t < 2 * self.resolution.l0 for t in self.geometry.tank):
             raise _KeyError("resolution.l0", "particle spacing is larger than half the tank")
         names = set()

@@ -119,13 +119,16 @@ class WallGeometry:
 
     ``virtual`` holds index boxes on the particle lattice (points ``(i + 1/2) l0``) with a flag:
     True when the box only counts in the number density (layers deeper than the pressure-carrying
-    ones, the "dummy" layers of the multi-layer wall)."""
+    ones, the "dummy" layers of the multi-layer wall); ``virtual_offset`` the shift (m, under
+    l0/2 per axis) of each box's lattice from the tank's (non-zero for an obstacle off the tank's
+    lattice)."""
 
     dim: int
     l0: float
     elements: list[Element] = field(default_factory=list)
     first_layer: list[np.ndarray] = field(default_factory=list)
     virtual: list[tuple[list[int], list[int], bool]] = field(default_factory=list)
+    virtual_offset: list[np.ndarray] = field(default_factory=list)  #: m, shift of each virtual box's lattice
 
     # -- builders ---------------------------------------------------------------------------------
     @classmethod
@@ -148,35 +151,44 @@ class WallGeometry:
         g._add_shells(big, wall_layers, total_layers, grow=True)
         return g
 
-    def add_box_obstacle(self, lo, hi, wall_layers: int, total_layers: int) -> None:
-        """A solid box ``[lo, hi]`` (m, on the lattice: multiples of l0 from the tank origin) inside
-        the fluid. A box standing on the floor (``lo[-1] = 0``) has no bottom face, and its layers
-        are counted from its other faces only, so that they do not overlap the floor's."""
-        lo_i = [int(round(v / self.l0)) for v in lo]
-        hi_i = [int(round(v / self.l0)) - 1 for v in hi]
+    def add_box_obstacle(self, lo, hi, wall_layers: int, total_layers: int, exposed=None) -> None:
+        """A solid box ``[lo, hi]`` (m) inside the fluid, re-meshed at l0 on its own lattice
+        (cells ``lo + (i + 1/2) l0``, a whole number per axis; ``walls.obstacles``). ``exposed``:
+        per axis, whether the lower and upper faces meet the fluid; by default all do but the
+        bottom of a box standing on the floor (``lo[-1] = 0``). Unexposed faces get no element
+        and the layers are counted from the exposed faces only, so that they do not overlap the
+        tank's. A box on the tank's lattice (``lo`` a multiple of l0) has exactly the tank's
+        lattice; otherwise its index boxes are shifted by less than l0/2 (``virtual_offset``)."""
         d = self.dim
-        if len(lo) != d or len(hi) != d or any(a > b for a, b in zip(lo_i, hi_i)):
-            raise ValueError(f"obstacle box {list(lo)}..{list(hi)} is empty at l0 = {self.l0}")
-        grounded = lo_i[-1] == 0
-        skip = ("xyz"[d - 1] + "-",) if grounded else ()
-        self.elements.extend(_box_faces(np.asarray(lo_i) * self.l0, (np.asarray(hi_i) + 1) * self.l0,
+        l0 = self.l0
+        lo = np.asarray(lo, dtype=np.float64)
+        if len(lo) != d or len(hi) != d or any(b <= a for a, b in zip(lo, hi)):
+            raise ValueError(f"obstacle box {list(lo)}..{list(hi)} is empty")
+        n = [cells(b - a, l0) for a, b in zip(lo, hi)]
+        lo_i = [int(round(v / l0)) for v in lo]
+        hi_i = [a + m - 1 for a, m in zip(lo_i, n)]
+        offset = lo - np.asarray(lo_i) * l0
+        offset[np.abs(offset) < 1e-9 * l0] = 0.0
+        if exposed is None:
+            exposed = [(True, True)] * (d - 1) + [(lo_i[-1] != 0 or offset[-1] != 0.0, True)]
+        skip = tuple("xyz"[k] + side for k in range(d) for side, e in zip("-+", exposed[k]) if not e)
+        self.elements.extend(_box_faces(offset + np.asarray(lo_i) * l0, offset + (np.asarray(hi_i) + 1) * l0,
                                         outward=True, skip=skip))
 
         def shrunk(layer):  # cells at depth > layer from the exposed faces
-            a = [lo_i[k] + layer for k in range(d)]
-            b = [hi_i[k] - layer for k in range(d)]
-            if grounded:
-                a[-1] = lo_i[-1]
+            a = [lo_i[k] + (layer if exposed[k][0] else 0) for k in range(d)]
+            b = [hi_i[k] - (layer if exposed[k][1] else 0) for k in range(d)]
             return a, b
 
         ring = box_difference(shrunk(0), shrunk(1))
-        pts = [self._points(b) for b in ring]
+        pts = [self._points(b, offset) for b in ring]
         self.first_layer.append(np.concatenate(pts) if pts else np.zeros((0, d)))
-        self._add_shells(shrunk, wall_layers, total_layers, grow=False)
+        self._add_shells(shrunk, wall_layers, total_layers, grow=False, offset=offset)
 
-    def _add_shells(self, box_at, wall_layers, total_layers, grow):
+    def _add_shells(self, box_at, wall_layers, total_layers, grow, offset=None):
         """Virtual boxes of layers 2..wall_layers (all terms) and wall_layers+1..total_layers
         (density only); ``box_at(L)`` is the index box bounded by layer L (outer for a tank)."""
+        off = np.zeros(self.dim) if offset is None else np.asarray(offset, dtype=np.float64)
         for first, last, dens_only in ((2, wall_layers, False), (max(2, wall_layers + 1), total_layers, True)):
             if last < first:
                 continue
@@ -187,12 +199,14 @@ class WallGeometry:
             for lo, hi in pieces:
                 if all(a <= b for a, b in zip(lo, hi)):
                     self.virtual.append((lo, hi, dens_only))
+                    self.virtual_offset.append(off)
 
-    def _points(self, box) -> np.ndarray:
+    def _points(self, box, offset=None) -> np.ndarray:
         lo, hi = box
         if any(a > b for a, b in zip(lo, hi)):
             return np.zeros((0, self.dim))
-        axes = [(np.arange(a, b + 1) + 0.5) * self.l0 for a, b in zip(lo, hi)]
+        off = np.zeros(self.dim) if offset is None else offset
+        axes = [off[k] + (np.arange(a, b + 1) + 0.5) * self.l0 for k, (a, b) in enumerate(zip(lo, hi))]
         g = np.meshgrid(*axes, indexing="ij")
         return np.stack([v.ravel() for v in g], axis=1)
 
@@ -202,14 +216,15 @@ class WallGeometry:
 
     def virtual_points(self, density_only: bool | None = None) -> np.ndarray:
         """All virtual lattice points (tests, ``emps wallfit``); ``density_only`` filters by flag."""
-        pts = [self._points((lo, hi)) for lo, hi, f in self.virtual if density_only is None or f == density_only]
+        pts = [self._points((lo, hi), o) for (lo, hi, f), o in zip(self.virtual, self.virtual_offset)
+               if density_only is None or f == density_only]
         return np.concatenate(pts) if pts else np.zeros((0, self.dim))
 
     def box_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """(faces ``[n, 2, d]`` m, density-only flags ``[n]`` int64)."""
-        faces = index_boxes_to_faces([(lo, hi) for lo, hi, _ in self.virtual], self.l0, np.zeros(self.dim))
-        if not self.virtual:
-            faces = np.zeros((0, 2, self.dim))
+        faces = np.zeros((len(self.virtual), 2, self.dim))
+        for b, ((lo, hi, _), o) in enumerate(zip(self.virtual, self.virtual_offset)):
+            faces[b] = index_boxes_to_faces([(lo, hi)], self.l0, o)[0]
         return np.ascontiguousarray(faces), np.array([int(f) for _, _, f in self.virtual], dtype=np.int64)
 
     def element_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -366,6 +366,11 @@ class OneLayerWall:
         self.total_layers = 1  # particles actually built: the domain bounds follow them
         self.geometry = WallGeometry.tank(case.geometry.tank, self.l0, self.equivalent_wall_layers,
                                           self.equivalent_total_layers)
+        from .obstacles import obstacle_boxes
+
+        for box in obstacle_boxes(case):  # geometry.obstacles (walls/obstacles.py)
+            self.geometry.add_box_obstacle(box.lo, box.hi, self.equivalent_wall_layers, self.equivalent_total_layers,
+                                           box.exposed)
         self.nodes_per_l0 = case.wall.table_resolution or default_nodes_per_l0(self.dim)
         self.density_function = case.wall.density_function
         self.min_distance = (case.wall.min_distance if case.wall.min_distance is not None

@@ -42,11 +42,17 @@ class ParticleWall:
             self.wall_layers = min(self.wall_layers, self.total_layers)
         self.l0 = case.resolution.l0
         self.tank = case.geometry.tank
+        self.case = case
 
     def build(self) -> tuple[np.ndarray, np.ndarray]:
-        """(wall positions, dummy positions), each ``[m, d]`` in m."""
+        """(wall positions, dummy positions), each ``[m, d]`` in m: the tank's, then the obstacles'
+        (``walls.obstacles``: boxes filled to the same depths)."""
+        from .obstacles import obstacle_particles
+
         pts, layer = tank_shell(self.tank, self.l0, self.total_layers)
-        return pts[layer <= self.wall_layers], pts[layer > self.wall_layers]
+        ow, od = obstacle_particles(self.case, self.wall_layers, self.total_layers)
+        return (np.concatenate([pts[layer <= self.wall_layers], ow]),
+                np.concatenate([pts[layer > self.wall_layers], od]))
 
     def stepper_terms(self, sim):
         """No wall functions: every layer is made of particles."""
