@@ -68,7 +68,8 @@ class RunLoop:
         fluid_top = p.x[: p.n_fluid, -1].max() + 0.5 * sim.l0 if p.n_fluid else sim.l0
         self.pmax = case.fluid.density * float(np.linalg.norm(sim.g)) * fluid_top
         self.writers: list = []
-        self.snaps = SnapshotWriter(sim.l0, self.pmax, case.case.name)  # one figure for all pictures
+        self.snaps = SnapshotWriter(sim.l0, self.pmax, case.case.name,  # one figure for all pictures
+                                    [(b.min, b.max) for b in case.geometry.obstacles])
         self.pvd = None
         self.run_log = None
         self.stop = StopRequest()

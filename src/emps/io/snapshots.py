@@ -21,10 +21,11 @@ class SnapshotWriter:
     (0 to ``pmax`` Pa, or the 99th percentile of the first picture) and the fixed particles are
     set by the first picture."""
 
-    def __init__(self, l0: float, pmax: float | None = None, title: str = ""):
+    def __init__(self, l0: float, pmax: float | None = None, title: str = "", boxes=()):
         self.l0 = l0
         self.pmax = pmax
         self.title = title
+        self.boxes = list(boxes)  #: obstacles (min, max) drawn as outlines in 3D pictures
         self.fig = None
 
     def _select(self, particles):
@@ -72,6 +73,16 @@ class SnapshotWriter:
         return width, round(max(2.5, min(8.0, width * span[1] / max(span[0], 1e-12))) + 0.6, 1)
 
     def write(self, path: Path, particles, t: float) -> None:
+        if particles.x.shape[1] == 3:  # a perspective view beside the slice (io/view3d.py)
+            from .view3d import write_view3d
+
+            if not self.pmax:
+                fl = particles.kind == FLUID
+                self.pmax = max(1.0, float(np.percentile(particles.pressure[fl], 99)) if fl.any() else 1.0)
+            buf = io.BytesIO()
+            write_view3d(buf, particles, t, self.l0, self.pmax, self.title, self.boxes)
+            atomic_write(path, buf.getvalue())
+            return
         if self.fig is None:
             self._setup(particles)
         fluid, _, (ah, av) = self._select(particles)

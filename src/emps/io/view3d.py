@@ -1,9 +1,9 @@
 """PNG picture of a 3D run: a perspective view of the fluid coloured by pressure, beside a
-vertical slice through the middle of the tank's width."""
+vertical slice through the middle of the tank's width (``SnapshotWriter`` draws these for 3D runs;
+``path`` is a file name or a binary file object)."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import matplotlib
 
@@ -21,7 +21,7 @@ def _box_edges(lo, hi):
     return [(c[a], c[b]) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
 
 
-def write_view3d(path: Path, particles, t: float, l0: float, pmax: float, title: str = "",
+def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str = "",
                  boxes: list[tuple[list[float], list[float]]] = ()) -> None:
     x, kind, p = particles.x, particles.kind, particles.pressure
     fluid = kind == FLUID
@@ -55,5 +55,5 @@ def write_view3d(path: Path, particles, t: float, l0: float, pmax: float, title:
     ax2.set_ylabel("z (m)")
     ax2.set_title(f"slice y = {mid:.3f} m")
     fig.colorbar(sc, ax=[ax, ax2], label="pressure (Pa)", fraction=0.025, pad=0.02)
-    fig.savefig(path)
+    fig.savefig(path, format="png")
     plt.close(fig)

@@ -453,3 +453,7 @@ class Hydrostatic(Validator):
 
 
 VALIDATORS: dict[str, Validator] = {v.name: v for v in (DamBreak(), KoshizukaOka(), Lobovsky(), Hydrostatic())}
+
+from .spheric2 import SphericTest2  # noqa: E402  (it builds on this module's helpers)
+
+VALIDATORS[SphericTest2.name] = SphericTest2()
