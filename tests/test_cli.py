@@ -122,7 +122,9 @@ def test_bench_writes_json_plot_and_table(tmp_path):
 
 @pytest.mark.parametrize("args,key", [(["--sizes", "7"], "--sizes"), (["--threads", "999"], "--threads"),
                                       (["--radii", "0.5"], "--radii"), (["--walls", "mirror"], "--walls"),
-                                      (["--steps", "0"], "--steps"), (["--sizes", "abc"], "sizes")])
+                                      (["--steps", "0"], "--steps"), (["--sizes", "abc"], "sizes"),
+                                      (["--case", "dambreak3d", "--sizes", "0.005"], "--sizes"),
+                                      (["--case", "tank"], "--case")])
 def test_bench_bad_input_exits_2(args, key, capsys, tmp_path):
     try:
         code = main(["bench", "--out", str(tmp_path), *args])

@@ -1,4 +1,6 @@
-"""``emps bench``: the dam break at several resolutions, radii, wall models and thread counts.
+"""``emps bench``: the dam break at several resolutions, radii, wall models and thread counts
+(``--case dambreak3d``: the 3D SPHERIC Test 2 dam break with its box, at about 26k, 110k and 300k
+particles by default).
 
 Each configuration runs in its own process (so that its peak memory and thread count are its
 own): set-up, compile (or load the compiled kernels from the cache), ``warmup`` steps untimed,
@@ -23,14 +25,17 @@ import time
 from pathlib import Path
 
 SIZES = (0.012, 0.006, 0.003, 0.002, 0.0015, 0.00075)  #: l0 (m); 0.002 is the ~25k-particle size
+#: ``--case dambreak3d`` (SPHERIC Test 2 with its box): l0 (m) of about 26k, 110k and 300k particles
+SIZES_3D = (0.04, 0.022, 0.015)
+BENCH_CASES = ("dambreak", "dambreak3d")
 RADII = (2.1, 3.5)  #: re / l0, the same for the three operators
 THREADS = (1, 2)
 
 
-def _case(l0: float, radius: float, wall: str):
+def _case(l0: float, radius: float, wall: str, case: str = "dambreak"):
     from .config import load_case, read_case_dict
 
-    data, _ = read_case_dict("dambreak")
+    data, _ = read_case_dict(case)
     data.pop("probes", None)
     data["output"] = {"vtu": False, "snapshots": False}
     data["time"]["end"] = 1e9
@@ -38,7 +43,7 @@ def _case(l0: float, radius: float, wall: str):
                             "kernel.radius_laplacian": radius, "wall.model": wall})
 
 
-def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmup: int) -> dict:
+def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmup: int, case: str = "dambreak") -> dict:
     """One configuration in this process (``threads`` must not exceed NUMBA_NUM_THREADS)."""
     import math
     import resource
@@ -49,7 +54,8 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     numba.set_num_threads(threads)
     from .simulation import Simulation
 
-    case = _case(l0, radius, wall)
+    case_name = case
+    case = _case(l0, radius, wall, case_name)
     t0 = time.perf_counter()
     Simulation(case).compile()  # compile or load the kernels (on a throw-away copy)
     compile_s = time.perf_counter() - t0
@@ -76,7 +82,7 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     p = sim.particles
     n = p.n_total - p.n_out
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
-    return {"l0_m": l0, "radius": radius, "wall": wall, "threads": threads, "n_fluid": p.n_fluid,
+    return {"case": case_name, "l0_m": l0, "radius": radius, "wall": wall, "threads": threads, "n_fluid": p.n_fluid,
             "n_wall": p.n_wall, "n_dummy": p.n_dummy, "particles": n, "steps": steps, "warmup_steps": warmup,
             "loop_s": loop_s, "compile_s": compile_s, "particle_steps_per_s": n * steps / loop_s,
             "ns_per_particle_step": loop_s / (n * steps) * 1e9, "cpu_s": cpu_s,
@@ -142,7 +148,7 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("ns per particle-step (time loop)")
     axes[0].legend(fontsize=8)
-    fig.suptitle("emps dam break (lower is better; flat = scales)")
+    fig.suptitle(f"emps {rows[0].get('case', 'dambreak') if rows else 'dambreak'} (lower is better; flat = scales)")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -155,7 +161,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--sizes", type=float, nargs="+", default=list(SIZES), metavar="L0", help="particle spacings l0 (m)")
+    p.add_argument("--case", default="dambreak", choices=BENCH_CASES,
+                   help="dambreak (2D, default) or dambreak3d (SPHERIC Test 2, 3D)")
+    p.add_argument("--sizes", type=float, nargs="+", default=None, metavar="L0",
+                   help=f"particle spacings l0 (m) (default: {' '.join(map(str, SIZES))}; 3D: {' '.join(map(str, SIZES_3D))})")
     p.add_argument("--radii", type=float, nargs="+", default=list(RADII), metavar="R", help="re / l0 of all operators")
     p.add_argument("--threads", type=int, nargs="+", default=list(THREADS), metavar="N")
     p.add_argument("--walls", nargs="+", default=None, metavar="MODEL",
@@ -170,12 +179,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def validate(args) -> None:
     from .config import WALL_MODELS, CaseError
 
+    if args.sizes is None:
+        args.sizes = list(SIZES_3D if args.case == "dambreak3d" else SIZES)
     if args.quick:
-        args.sizes = [s for s in args.sizes if s >= 0.003] or args.sizes[:3]
+        floor = 0.022 if args.case == "dambreak3d" else 0.003
+        args.sizes = [s for s in args.sizes if s >= floor] or args.sizes[:3]
         args.steps = min(args.steps, 100)
     for s in args.sizes:
         if not (0.0002 <= s <= 0.05):
             raise CaseError(f"--sizes: l0 = {s} m is outside 0.0002..0.05 m")
+        if args.case == "dambreak3d" and s < 0.01:
+            raise CaseError(f"--sizes: l0 = {s} m gives millions of particles in dambreak3d; use l0 >= 0.01 m")
     for r in args.radii:
         if not (1.0 < r <= 8.0):
             raise CaseError(f"--radii: re/l0 = {r} is outside (1, 8]")
@@ -207,7 +221,7 @@ def main_bench(args) -> int:
             for wall in args.walls:
                 for thr in args.threads:
                     cfg = {"l0": l0, "radius": radius, "wall": wall, "threads": thr, "steps": args.steps,
-                           "warmup": args.warmup}
+                           "warmup": args.warmup, "case": args.case}
                     best = None
                     for _ in range(args.repeat):
                         r = _spawn(cfg, timeout=3600)
@@ -232,7 +246,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.one:
         c = json.loads(args.one)
-        print(json.dumps(run_one(c["l0"], c["radius"], c["wall"], c["threads"], c["steps"], c["warmup"])))
+        print(json.dumps(run_one(c["l0"], c["radius"], c["wall"], c["threads"], c["steps"], c["warmup"],
+                                 c.get("case", "dambreak"))))
         return 0
     from .config import CaseError
 

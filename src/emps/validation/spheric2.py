@@ -56,6 +56,15 @@ def experiment() -> dict[str, np.ndarray]:
     return out
 
 
+def _impulse(t, p, t0):
+    if not np.isfinite(t0):
+        return float("nan")
+    sel = (t >= t0) & (t <= t0 + PEAK_WINDOW_S)
+    if sel.sum() < 2 or t[sel][-1] < t0 + 0.99 * PEAK_WINDOW_S:  # the run ends inside the window
+        return float("nan")
+    return float(np.trapezoid(p[sel], t[sel]))
+
+
 class SphericTest2(Validator):
     name = "dambreak3d"
     title = "SPHERIC Test 2 (MARIN 3D dam break with a box) against the experiment"
@@ -81,6 +90,11 @@ class SphericTest2(Validator):
                 "sampled at output.probe_interval, experiment at about 1 kHz", reference=ee["peak"], relative=True,
                 bound=P1_PEAK_BOUND if name == "P1" else None)
             m[f"{name}_peak_time"] = metric(es["peak_time"], "s", f"{where}: time of the peak", reference=ee["peak_time"])
+            m[f"{name}_impulse"] = metric(
+                _impulse(t, rd.probes[name], es["impact_time"]), "Pa s", f"{where}: integral of p over the "
+                f"{PEAK_WINDOW_S:g} s after the impact time (trapezoids; less sensitive to the sampling and to acoustic "
+                "spikes than the peak; added after the first comparison, information only)",
+                reference=_impulse(te, ex[name], ee["impact_time"]), relative=True)
             e = M.curve_error(t, rd.probes[name], te[in_e], ex[name][in_e])
             m[f"{name}_rms"] = metric(e["rms"], "Pa", f"{where}: RMS of p_sim - p_exp at the experiment's samples over "
                                       f"0-{T_MAX:g} s within the run ({e['n_points']} points)")
