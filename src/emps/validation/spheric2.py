@@ -60,7 +60,7 @@ def _impulse(t, p, t0):
     if not np.isfinite(t0):
         return float("nan")
     sel = (t >= t0) & (t <= t0 + PEAK_WINDOW_S)
-    if sel.sum() < 2 or t[sel][-1] < t0 + 0.99 * PEAK_WINDOW_S:  # the run ends inside the window
+    if sel.sum() < 2 or t[-1] < t0 + PEAK_WINDOW_S:  # the run ends inside the window
         return float("nan")
     return float(np.trapezoid(p[sel], t[sel]))
 
