@@ -27,7 +27,8 @@ def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str =
     fluid = kind == FLUID
     walls = (kind == WALL) | (kind == DUMMY)
     fig = plt.figure(figsize=(13, 5.2), dpi=100)
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    grid = fig.add_gridspec(1, 2, width_ratios=(1.25, 1.0), left=0.0, right=0.9, wspace=0.05)
+    ax = fig.add_subplot(grid[0, 0], projection="3d")
     xf, pf = x[fluid], p[fluid]
     if len(xf) > 60000:  # keep the picture quick to draw: an even subsample
         sel = np.linspace(0, len(xf) - 1, 60000).astype(int)
@@ -37,14 +38,19 @@ def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str =
     for lo, hi in boxes:
         for a, b in _box_edges(lo, hi):
             ax.plot(*zip(a, b), color="0.3", lw=0.8)
-    span = np.ptp(x[walls | fluid], axis=0) if (walls | fluid).any() else np.ones(3)
-    ax.set_box_aspect(np.maximum(span, 1e-9))
+    shown = x[walls | fluid] if (walls | fluid).any() else np.zeros((1, 3))
+    lo, hi = shown.min(axis=0), shown.max(axis=0)
+    span = np.maximum(hi - lo, 1e-9)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(span)
     ax.view_init(elev=28, azim=-60)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.set_title(f"{title}  t = {t:.3f} s".strip())
-    ax2 = fig.add_subplot(1, 2, 2)
+    ax2 = fig.add_subplot(grid[0, 1])
     mid = 0.5 * (x[:, 1].min() + x[:, 1].max())
     sl = np.abs(x[:, 1] - mid) < 0.5 * l0 + 1e-12
     size = max(0.5, (72 * 6.0 / max(span[0], 1e-12) * l0) ** 2 * 0.6)
@@ -54,6 +60,7 @@ def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str =
     ax2.set_xlabel("x (m)")
     ax2.set_ylabel("z (m)")
     ax2.set_title(f"slice y = {mid:.3f} m")
-    fig.colorbar(sc, ax=[ax, ax2], label="pressure (Pa)", fraction=0.025, pad=0.02)
+    cax = fig.add_axes((0.92, 0.2, 0.012, 0.6))
+    fig.colorbar(sc, cax=cax, label="pressure (Pa)")
     fig.savefig(path, format="png")
     plt.close(fig)
