@@ -115,7 +115,7 @@ class SphericTest2(Validator):
         out = []
         fig, axes = plt.subplots(4, 2, figsize=(11, 11), dpi=100, sharex=True)
         for ax, name in zip(axes.T.ravel(), PRESSURES):
-            ax.plot(ex["t"], ex[name], color="k", lw=0.5, label="experiment (MARIN)")
+            ax.plot(ex["t"], ex[name], color="k", lw=0.9, label="experiment (MARIN)", zorder=3)
             for label, rd in runs:
                 if name in rd.probes:
                     ax.plot(rd.probes["t"], rd.probes[name], lw=0.7, label=label)
@@ -133,7 +133,7 @@ class SphericTest2(Validator):
         out.append(("Pressure P1-P8 against the experiment", "pressure.png"))
         fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
         for ax, name in zip(axes, ("P1", "P3")):
-            ax.plot(ex["t"], ex[name], color="k", lw=0.8, label="experiment (MARIN)")
+            ax.plot(ex["t"], ex[name], color="k", lw=1.0, label="experiment (MARIN)", zorder=3)
             for label, rd in runs:
                 if name in rd.probes:
                     ax.plot(rd.probes["t"], rd.probes[name], lw=0.9, label=label)
