@@ -171,3 +171,35 @@ def test_obstacle_keys_are_checked():
             load_case({"case": {"dim": 3}, "fluid": {"gravity": [0, 0, -9.8]}, "resolution": {"l0": 0.02},
                        "geometry": {"tank": [0.3, 0.2, 0.2], "fluid": [{"min": [0, 0, 0], "max": [0.3, 0.2, 0.1]}],
                                     "obstacles": [bad]}})
+
+
+@pytest.mark.parametrize("overrides", [
+    {},
+    {"gradient.model": "cmps", "pressure.model": "linear"},
+])
+def test_3d_dam_break_onto_a_box_engine_follows_the_reference(overrides):
+    """A small 3D dam break onto a grounded box off the tank's lattice (multi-layer wall): the fast
+    engine's positions equal the reference step's to rounding after 400 steps, with the water
+    reaching the box, and no fluid particle is ever inside it."""
+    case = load_case({"case": {"name": "db3box", "dim": 3},
+                      "fluid": {"gravity": [0.0, 0.0, -9.8], "viscosity": 1e-3},
+                      "resolution": {"l0": 0.03},
+                      "kernel": {"radius_density": 2.1, "radius_gradient": 2.1, "radius_laplacian": 2.1},
+                      "geometry": {"tank": [0.6, 0.24, 0.45], "fluid": [{"min": [0, 0, 0], "max": [0.15, 0.24, 0.3]}],
+                                   "obstacles": [{"min": [0.195, 0.045, 0.0], "max": [0.285, 0.195, 0.09]}]},
+                      "output": {"vtu": False, "snapshots": False}}, overrides)
+    ref, eng = Simulation(case, engine=False), Simulation(case)
+    ref.neighbours.build(ref.particles.x, ref.particles.kind)
+    lo, hi = np.array([0.195, 0.045, 0.0]), np.array([0.285, 0.195, 0.09])
+    for _ in range(4):
+        for _ in range(100):
+            ref.step(ref.timestep(ref.umax))
+        xf = ref.particles.x[: ref.particles.n_fluid]
+        assert not np.any(np.all((xf > lo) & (xf < hi), axis=1))
+    eng.engine.advance(max_steps=400)
+    o = eng.particles.slots_in_input_order()
+    x = eng.particles.x[o]
+    assert ref.umax > 0.5  # the column is collapsing
+    assert np.abs(x - ref.particles.x).max() < 1e-12
+    xf = ref.particles.x[: ref.particles.n_fluid]
+    assert xf[:, 0].max() > lo[0]  # the water has reached the box (and goes round it)
