@@ -203,3 +203,11 @@ def test_3d_dam_break_onto_a_box_engine_follows_the_reference(overrides):
     assert np.abs(x - ref.particles.x).max() < 1e-12
     xf = ref.particles.x[: ref.particles.n_fluid]
     assert xf[:, 0].max() > lo[0]  # the water has reached the box (and goes round it)
+
+
+def test_fluid_entirely_inside_an_obstacle_is_bad_input(tmp_path):
+    from emps.cli import main
+
+    code = main(["run", "dambreak3d", "--out", str(tmp_path), "--set", "geometry.fluid.0.min=[0.7,0.4,0.0]",
+                 "--set", "geometry.fluid.0.max=[0.8,0.6,0.1]"])
+    assert code == 2

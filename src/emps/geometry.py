@@ -43,6 +43,10 @@ def fluid_particles(case) -> np.ndarray:
         blocks.append(block_particles(np.asarray(i0) * l0, np.asarray(i1) * l0, l0))
     x = np.concatenate(blocks)
     x = x[outside_obstacles(x, obstacle_boxes(case), l0)]
+    if len(x) == 0:
+        from .config import CaseError
+
+        raise CaseError("key 'geometry.fluid': every fluid particle lies inside an obstacle (geometry.obstacles)")
     # blocks that touch or overlap must not duplicate particles
     key = np.round(x / l0 * 2).astype(np.int64)
     _, first = np.unique(key, axis=0, return_index=True)

@@ -83,6 +83,8 @@ def estimate_memory(case: Case) -> MemoryEstimate:
     layers = _wall_layers(case)
     box = math.prod(n + 2 * layers for n in n_in[:-1]) * (n_in[-1] + layers)
     n_wall = box - math.prod(n_in)
+    # obstacles: at most every cell of each box is a wall or dummy particle (walls/obstacles.py)
+    n_wall += sum(math.prod(_cells(hi - lo, l0) for lo, hi in zip(b.min, b.max)) for b in case.geometry.obstacles)
     k = case.kernel
     r = max(k.radius_density, k.radius_gradient, k.radius_laplacian) + case.neighbours.skin
     ball = math.pi * r * r if d == 2 else 4.0 / 3.0 * math.pi * r**3
