@@ -60,3 +60,24 @@ def test_hydrostatic_linear_model(tmp_path):
     """The linear equation of state meets the same 5 % bound on p_A over 1-3 s (measured -1.2 %)."""
     m = validate("hydrostatic", out=tmp_path, overrides={**QUIET, "pressure.model": "linear"}).metrics
     assert abs(m["p_A_mean_Pa"]["error"]) < 0.05, m["p_A_mean_Pa"]
+
+
+@pytest.fixture(scope="module")
+def spheric2(tmp_path_factory):
+    """``dambreak3d`` at its defaults (SPHERIC Test 2; 7-9 minutes here)."""
+    return validate("dambreak3d", out=tmp_path_factory.mktemp("dambreak3d"), overrides=QUIET).metrics
+
+
+def test_dambreak3d_impact_time_and_water_heights(spheric2):
+    """The issue's bounds that are met: P1 impact within 0.05 s of the experiment's (measured
+    +0.035 s), H2 and H4 RMS below 0.05 m over 0-6 s (measured 0.032 and 0.032 m)."""
+    m = spheric2
+    assert m["P1_impact_time"]["pass"], m["P1_impact_time"]
+    assert m["H2_rms"]["pass"] and m["H4_rms"]["pass"], (m["H2_rms"], m["H4_rms"])
+
+
+@pytest.mark.xfail(strict=True, reason="E-MPS pressure spikes at the impact: P1 peaks at 3.5x the experiment's "
+                   "(docs/results.md, '3D (issue 7)'); remove this mark when a solver change brings it within 40 %")
+def test_dambreak3d_p1_peak_within_40_percent(spheric2):
+    m = spheric2
+    assert m["P1_peak"]["pass"], m["P1_peak"]
