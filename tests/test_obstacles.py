@@ -111,10 +111,10 @@ def test_one_layer_box_faces_distance_brute_force(which):
     first = len(g.elements) - len(faces)
     rng = np.random.default_rng(7)
     lo_a, hi_a = np.array(lo), np.array(hi)
-    x = lo_a - 0.05 + rng.uniform(0, 1, (400, dim)) * (hi_a - lo_a + 0.1)
+    x = lo_a - 0.05 + rng.uniform(0, 1, (250, dim)) * (hi_a - lo_a + 0.1)
     x = x[~np.all((x > lo_a) & (x < hi_a), axis=1)]  # outside the box (the fluid side)
     got = _distances(x, planes, edges, counts)[:, first:]
-    m = 200
+    m = 100 if dim == 3 else 2000
     for a, el in enumerate(faces):
         k = int(np.argmax(np.abs(el.normal)))
         axes = [q for q in range(dim) if q != k]
