@@ -176,6 +176,7 @@ def test_obstacle_keys_are_checked():
 @pytest.mark.parametrize("overrides", [
     {},
     {"gradient.model": "cmps", "pressure.model": "linear"},
+    {"wall.model": "one-layer"},  # the one-layer wall's engine terms with a box (faces, edges, corners)
 ])
 def test_3d_dam_break_onto_a_box_engine_follows_the_reference(overrides):
     """A small 3D dam break onto a grounded box off the tank's lattice (multi-layer wall): the fast
