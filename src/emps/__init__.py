@@ -10,12 +10,14 @@ __version__ = "0.1.0"
 
 
 def _numba_cache_dir() -> str:
-    """The folder of numba's compiled-code cache, named by a hash of every emps source file.
+    """The folder of numba's compiled-code cache, named by a hash of the emps source files that
+    define compiled functions (those with numba's decorator in them).
 
     numba keys a cached function on its own source file only, but the engine inlines functions of
     other modules (``walls/terms.py``, ``pressure.py``, ...): after an edit there, or an upgrade
     that changes only those files, numba would load a stale engine (seen to crash). One folder per
-    state of the sources makes any change start a fresh cache. Older folders beyond the newest
+    state of those sources makes any change of compiled code start a fresh cache; an edit of pure
+    Python (the CLI, the run loop, validation) keeps it. Older folders beyond the newest
     three are removed when they have not been used for a week. ``NUMBA_CACHE_DIR`` set by the
     user wins."""
     import hashlib
@@ -30,9 +32,11 @@ def _numba_cache_dir() -> str:
         dirs[:] = [d for d in dirs if d != "__pycache__"]  # the caches themselves: thousands of files
         files += [os.path.join(root, n) for n in names if n.endswith(".py")]
     for f in sorted(files):
-        h.update(os.path.relpath(f, here).encode())
         with open(f, "rb") as fh:
-            h.update(fh.read())
+            src = fh.read()
+        if b"@" + b"njit" in src:  # (spelt in two parts so that this file itself is not counted)
+            h.update(os.path.relpath(f, here).encode())
+            h.update(src)
     base = here / "__pycache__"
     if not os.access(here, os.W_OK) and not os.access(base, os.W_OK):
         base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "emps"

@@ -203,6 +203,19 @@ class Case(Section):
     checkpoint: CheckpointCfg = CheckpointCfg()
     limits: LimitsCfg = LimitsCfg()
 
+    def _check_block(self, key: str, blk: Block, what: str, thinnest: float, thin_msg: str) -> None:
+        """A box (fluid block or obstacle): d components, min < max, inside the tank, not too thin."""
+        d, tank = self.case.dim, self.geometry.tank
+        if len(blk.min) != d or len(blk.max) != d:
+            raise _KeyError(key, f"min and max need {d} components")
+        if any(lo >= hi for lo, hi in zip(blk.min, blk.max)):
+            raise _KeyError(key, "min must be below max in every direction")
+        tol = 1e-9
+        if any(lo < -tol or hi > t + tol for lo, hi, t in zip(blk.min, blk.max, tank)):
+            raise _KeyError(key, f"{what} {blk.min}..{blk.max} lies outside the tank {tank}")
+        if any(hi - lo < thinnest * (1 - 1e-9) for lo, hi in zip(blk.min, blk.max)):
+            raise _KeyError(key, thin_msg)
+
     @model_validator(mode="after")
     def _consistent(self):
         d = self.case.dim
@@ -212,28 +225,13 @@ class Case(Section):
             raise _KeyError("geometry.tank", f"needs {d} components for a {d}D case")
         if not self.geometry.fluid:
             raise _KeyError("geometry.fluid", "at least one fluid block is needed")
+        l0 = self.resolution.l0
         for b, blk in enumerate(self.geometry.fluid):
-            key = f"geometry.fluid.{b}"
-            if len(blk.min) != d or len(blk.max) != d:
-                raise _KeyError(key, f"min and max need {d} components")
-            if any(lo >= hi for lo, hi in zip(blk.min, blk.max)):
-                raise _KeyError(key, "min must be below max in every direction")
-            tol = 1e-9
-            if any(lo < -tol or hi > t + tol for lo, hi, t in zip(blk.min, blk.max, self.geometry.tank)):
-                raise _KeyError(key, f"fluid block {blk.min}..{blk.max} lies outside the tank {self.geometry.tank}")
-            if any(hi - lo < self.resolution.l0 * (1 - 1e-9) for lo, hi in zip(blk.min, blk.max)):
-                raise _KeyError(key, f"fluid block is thinner than one particle spacing l0 = {self.resolution.l0}")
+            self._check_block(f"geometry.fluid.{b}", blk, "fluid block", l0,
+                              f"fluid block is thinner than one particle spacing l0 = {l0}")
         for b, blk in enumerate(self.geometry.obstacles):
-            key = f"geometry.obstacles.{b}"
-            if len(blk.min) != d or len(blk.max) != d:
-                raise _KeyError(key, f"min and max need {d} components")
-            if any(lo >= hi for lo, hi in zip(blk.min, blk.max)):
-                raise _KeyError(key, "min must be below max in every direction")
-            tol = 1e-9
-            if any(lo < -tol or hi > t + tol for lo, hi, t in zip(blk.min, blk.max, self.geometry.tank)):
-                raise _KeyError(key, f"obstacle {blk.min}..{blk.max} lies outside the tank {self.geometry.tank}")
-            if any(hi - lo < 2 * self.resolution.l0 * (1 - 1e-9) for lo, hi in zip(blk.min, blk.max)):
-                raise _KeyError(key, f"obstacle is thinner than two particle spacings 2 l0 = {2 * self.resolution.l0:g}")
+            self._check_block(f"geometry.obstacles.{b}", blk, "obstacle", 2 * l0,
+                              f"obstacle is thinner than two particle spacings 2 l0 = {2 * l0:g}")
         if any(t < 2 * self.resolution.l0 for t in self.geometry.tank):
             raise _KeyError("resolution.l0", "particle spacing is larger than half the tank")
         names = set()

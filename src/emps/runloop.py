@@ -175,9 +175,10 @@ class RunLoop:
     def _steps(self, bar) -> None:
         sim, loop, events = self.sim, self.loop, self.events
         self.emit(self.due())  # the outputs at t = 0, or those a failed write left pending
-        steps0, t_bar, c0 = sim.steps, sim.t, time.perf_counter()
+        steps0, c0 = sim.steps, time.perf_counter()
+        self._t_bar = sim.t  # simulated time the progress bar has shown
         if sim.engine is not None and "step" not in vars(sim):  # (a test may hook ``step``: then one at a time)
-            return self._engine_steps(bar, steps0, t_bar, c0)
+            return self._engine_steps(bar, steps0, c0)
         while self._running() and self.stop.signum is None:
             dt = sim.timestep(sim.umax)
             nxt = min([loop.counts[k] * events[k] for k in events] + [self.t_end])
@@ -192,17 +193,23 @@ class RunLoop:
                 sim.check()
             finally:
                 self.log_out()
-            ready = self.due()
-            if ready:
-                self.emit(ready)
-                if bar is not None:
-                    bar.update(sim.t - t_bar)
-                    t_bar = sim.t
-                    bar.set_postfix_str(f"{(sim.steps - steps0) / max(time.perf_counter() - c0, 1e-9):.0f} steps/s")
-            if self.policy.due(sim.steps):
-                self.save_checkpoint()
+            self._after_advance(bar, steps0, c0)
 
-    def _engine_steps(self, bar, steps0, t_bar, c0) -> None:
+    def _after_advance(self, bar, steps0, c0) -> None:
+        """After a step (or an engine call): the outputs that are due, the progress bar, a
+        checkpoint when the policy asks for one."""
+        sim = self.sim
+        ready = self.due()
+        if ready:
+            self.emit(ready)
+            if bar is not None:
+                bar.update(sim.t - self._t_bar)
+                self._t_bar = sim.t
+                bar.set_postfix_str(f"{(sim.steps - steps0) / max(time.perf_counter() - c0, 1e-9):.0f} steps/s")
+        if self.policy.due(sim.steps):
+            self.save_checkpoint()
+
+    def _engine_steps(self, bar, steps0, c0) -> None:
         """The same loop with the fast engine: many steps per compiled call, up to the next
         output time (the step that reaches it is shortened to land on it, as above), the next
         checkpoint step or ``time.max_steps``; the engine takes out particles that leave the
@@ -224,15 +231,7 @@ class RunLoop:
                 if sim.steps:
                     loop.dt_min, loop.dt_max = min(loop.dt_min, float(st[3])), max(loop.dt_max, float(st[4]))
                 self.log_out()
-            ready = self.due()
-            if ready:
-                self.emit(ready)
-                if bar is not None:
-                    bar.update(sim.t - t_bar)
-                    t_bar = sim.t
-                    bar.set_postfix_str(f"{(sim.steps - steps0) / max(time.perf_counter() - c0, 1e-9):.0f} steps/s")
-            if self.policy.due(sim.steps):
-                self.save_checkpoint()
+            self._after_advance(bar, steps0, c0)
 
     def run(self) -> RunResult:
         from .simulation import RunUnstable

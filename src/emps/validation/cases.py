@@ -82,6 +82,13 @@ def _plt():
     return plt
 
 
+def _save(fig, path) -> None:
+    """Lay out, write and close a figure of ``_plt()``."""
+    fig.tight_layout()
+    fig.savefig(path)
+    _plt().close(fig)
+
+
 def _column(case):
     """Width a, height, gravity |g| and density of the case's (first) fluid column."""
     b = case.geometry.fluid[0]
@@ -156,9 +163,7 @@ def _front_plot(runs, folder, refs, fname, title, z_max=None):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(folder / fname)
-    plt.close(fig)
+    _save(fig, folder / fname)
     return (title, fname)
 
 
@@ -177,9 +182,7 @@ def _time_plot(runs, folder, probe, fname, title, scale=1.0, unit="Pa", theory=N
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(folder / fname)
-    plt.close(fig)
+    _save(fig, folder / fname)
     return (title, fname)
 
 
@@ -318,9 +321,7 @@ class Lobovsky(Validator):
             ax.grid(alpha=0.3)
         axes[0, 0].legend(fontsize=7)
         fig.suptitle("Lobovsky et al. 2014, H = 300 mm: pressure on the downstream wall")
-        fig.tight_layout()
-        fig.savefig(folder / "pressure.png")
-        plt.close(fig)
+        _save(fig, folder / "pressure.png")
         out.append(("Wall pressure P1-P4 against the experiment", "pressure.png"))
         fig, axes = plt.subplots(2, 2, figsize=(10, 7), dpi=110)
         for ax, (name, files) in zip(axes.ravel(), LOB_LEVEL.items()):
@@ -337,9 +338,7 @@ class Lobovsky(Validator):
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         fig.suptitle("Lobovsky et al. 2014, H = 300 mm: water levels")
-        fig.tight_layout()
-        fig.savefig(folder / "levels.png")
-        plt.close(fig)
+        _save(fig, folder / "levels.png")
         out.append(("Water levels H1-H4 against the experiment", "levels.png"))
         return out
 
@@ -438,9 +437,7 @@ class Hydrostatic(Validator):
         ax.set_title("Pressure along the bottom")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(folder / "profiles.png")
-        plt.close(fig)
+        _save(fig, folder / "profiles.png")
         out.append(("Pressure field against the theory (Graphic 3) and along the bottom", "profiles.png"))
         return out
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..analysis import load_reference
 from . import metrics as M
-from .cases import Validator, _plt, metric
+from .cases import Validator, _plt, _save, metric
 
 DATA = "spheric_test2_marin_dambreak_obstacle_exp.csv"
 PRESSURES = tuple(f"P{k}" for k in range(1, 9))
@@ -127,9 +127,7 @@ class SphericTest2(Validator):
             ax.set_xlabel("t (s)")
         axes[0, 0].legend(fontsize=7)
         fig.suptitle("SPHERIC Test 2: pressure on the box")
-        fig.tight_layout()
-        fig.savefig(folder / "pressure.png")
-        plt.close(fig)
+        _save(fig, folder / "pressure.png")
         out.append(("Pressure P1-P8 against the experiment", "pressure.png"))
         fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
         for ax, name in zip(axes, ("P1", "P3")):
@@ -143,9 +141,7 @@ class SphericTest2(Validator):
             ax.set_ylabel("p (Pa)")
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(folder / "impact.png")
-        plt.close(fig)
+        _save(fig, folder / "impact.png")
         out.append(("First impact on P1 and P3", "impact.png"))
         fig, axes = plt.subplots(2, 2, figsize=(11, 7), dpi=100)
         for ax, name in zip(axes.ravel(), LEVELS):
@@ -160,8 +156,6 @@ class SphericTest2(Validator):
             ax.grid(alpha=0.3)
         axes[0, 0].legend(fontsize=7)
         fig.suptitle("SPHERIC Test 2: water heights")
-        fig.tight_layout()
-        fig.savefig(folder / "levels.png")
-        plt.close(fig)
+        _save(fig, folder / "levels.png")
         out.append(("Water heights H1-H4 against the experiment", "levels.png"))
         return out

@@ -411,11 +411,9 @@ def sweep_plots(root: Path, variants, rows, pairs, validator) -> list[str]:
         names += [f for _, f in validator.overlay(runs, folder)]
     if len(pairs) == 1 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pairs[0][1]):
         key = pairs[0][0]
-        import matplotlib
+        from .cases import _plt, _save
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = _plt()
         ok = [rows[v.name] for v in variants if v.name in rows and rows[v.name]["status"] == "completed"]
         mets = [m for m in validator.key_metrics if any(r.get(m) is not None for r in ok)]
         if ok and mets:
@@ -435,9 +433,7 @@ def sweep_plots(root: Path, variants, rows, pairs, validator) -> list[str]:
                 ax.grid(alpha=0.3)
                 if all(x > 0 for x in xs) and max(xs) / min(xs) >= 10:
                     ax.set_xscale("log")
-            fig.tight_layout()
             fname = f"metrics_vs_{key}.png"
-            fig.savefig(folder / fname)
-            plt.close(fig)
+            _save(fig, folder / fname)
             names.append(fname)
     return [str(folder / n) for n in names]

@@ -259,21 +259,28 @@ def _poly_density(D, wf, wi, x0, x1, x2):
 def _ol_density(D, i, X, wf, wi):
     """Z_n(x_i): the removed layers' number density (eq 19-21), exact table or polynomial."""
     x0, x1, x2 = _coords(D, i, X)
-    z = 0.0
     if _prm(wf, wi, E_POLY) != 0.0:
-        z = _poly_density(D, wf, wi, x0, x1, x2)
-    else:
-        reach = _prm(wf, wi, E_REACH)
-        rb = wi[0, H_RBOX]
-        y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
-        for b in range(wi[0, H_NB]):
-            if not _box_near(D, wf, rb + b, x0, x1, x2, reach):
-                continue
-            ax, bx, cx = _box_axes(D, wf, rb + b, x0, x1, x2, y0, y_per, npl, n, inv_l0)
-            for s in range(1 << D):
-                ok, base, f0, f1, f2, sign = _pick(D, s, ax, bx, cx, n)
-                if ok:
-                    z += sign * _tval(D, wf, base, n, f0, f1, f2, C_DENS)
+        return _poly_density(D, wf, wi, x0, x1, x2)
+    return _table_sum(D, wf, wi, x0, x1, x2, C_DENS, False)
+
+
+@njit(inline="always", **KW)
+def _table_sum(D, wf, wi, x0, x1, x2, comp, skip_density_only):
+    """Sum over the boxes within reach and their 2^D orthants of the table component ``comp`` at
+    (x0, x1, x2); ``skip_density_only`` skips the boxes flagged density-only (column 0 of their
+    rows in ``wi``)."""
+    reach = _prm(wf, wi, E_REACH)
+    rb = wi[0, H_RBOX]
+    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
+    z = 0.0
+    for b in range(wi[0, H_NB]):
+        if (skip_density_only and wi[1 + b, 0] != 0) or not _box_near(D, wf, rb + b, x0, x1, x2, reach):
+            continue
+        ax, bx, cx = _box_axes(D, wf, rb + b, x0, x1, x2, y0, y_per, npl, n, inv_l0)
+        for s in range(1 << D):
+            ok, base, f0, f1, f2, sign = _pick(D, s, ax, bx, cx, n)
+            if ok:
+                z += sign * _tval(D, wf, base, n, f0, f1, f2, comp)
     return z
 
 
@@ -281,19 +288,7 @@ def _ol_density(D, i, X, wf, wi):
 def _ol_laplacian(D, i, X, U, wf, wi):
     """Eq 26 with a wall at rest: (0 - u_i) Z_l(x_i), unscaled."""
     x0, x1, x2 = _coords(D, i, X)
-    reach = _prm(wf, wi, E_REACH)
-    rb = wi[0, H_RBOX]
-    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
-    z = 0.0
-    for b in range(wi[0, H_NB]):
-        if wi[1 + b, 0] != 0 or not _box_near(D, wf, rb + b, x0, x1, x2, reach):
-            continue
-        ax, bx, cx = _box_axes(D, wf, rb + b, x0, x1, x2, y0, y_per, npl, n, inv_l0)
-        for s in range(1 << D):
-            ok, base, f0, f1, f2, sign = _pick(D, s, ax, bx, cx, n)
-            if ok:
-                z += sign * _tval(D, wf, base, n, f0, f1, f2, C_LAP)
-    z *= _prm(wf, wi, E_LAPSCALE)
+    z = _table_sum(D, wf, wi, x0, x1, x2, C_LAP, True) * _prm(wf, wi, E_LAPSCALE)
     return -z * U[0, i], -z * U[1, i], (-z * U[2, i] if D > 2 else 0.0)
 
 
