@@ -59,6 +59,7 @@ def _in_input_order(sim):
 @pytest.mark.parametrize("overrides", [
     {},
     {"gradient.model": "min", "laplacian.model": "higher-order", "pressure.model": "linear"},
+    {"pressure.smoothing": 0.5},
     {"gradient.model": "cmps", "kernel.radius_density": 3.5, "kernel.radius_gradient": 2.1,
      "kernel.radius_laplacian": 2.1},
 ])
@@ -156,10 +157,13 @@ def test_particles_leaving_the_domain_are_taken_out_and_logged(tmp_path):
     assert runs[0] == runs[1]
 
 
-def test_three_dimensions_follow_the_reference():
+@pytest.mark.parametrize("smoothing", [0.0, 0.5])
+def test_three_dimensions_follow_the_reference(smoothing):
     """A small 3D dam break (re = 2.1 l0: 2 wall layers): the engine's 3D code path gives the
-    reference's positions to rounding after 150 steps, and the lists are complete."""
+    reference's positions to rounding after 150 steps, and the lists are complete (also with the
+    pressure smoothing)."""
     case = load_case({"case": {"name": "db3", "dim": 3}, "fluid": {"gravity": [0.0, 0.0, -9.8], "viscosity": 1e-3},
+                      "pressure": {"smoothing": smoothing},
                       "resolution": {"l0": 0.03},
                       "kernel": {"radius_density": 2.1, "radius_gradient": 2.1, "radius_laplacian": 2.1},
                       "geometry": {"tank": [0.6, 0.24, 0.45], "fluid": [{"min": [0, 0, 0], "max": [0.15, 0.24, 0.3]}]},

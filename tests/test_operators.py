@@ -89,3 +89,33 @@ def test_report_higher_order_coefficient_is_off_on_the_lattice():
     c = LatticeConstants.compute(3.5, 2)
     ratio = (5 - 2) / c.n0 * c.inv_r_sum / (2 * 2)
     assert ratio == pytest.approx(1.7928, abs=1e-4)
+
+
+@pytest.mark.parametrize("dim,radius", RADII)
+def test_pressure_smoothing_keeps_hydrostatic_field_and_damps_a_spike(make_lattice, dim, radius):
+    """``smooth_pressure`` carries each neighbour's pressure to x_i with rho g . (x_j - x_i), so a
+    hydrostatic field P = rho |g| (h - y) is a fixed point at every particle, edge ones included
+    (each term of the average equals P_i). A spike delta on one particle keeps (1 - alpha) delta
+    there and gives each neighbour j the share alpha delta w_jc / sum_k w_jk. Rounding only."""
+    from emps.kernel import weight
+    from emps.operators import smooth_pressure
+
+    x, kind, off, nbr, c = make_lattice(dim, 4, radius)
+    rho, alpha = 1000.0, 0.5
+    g = np.zeros(dim)
+    g[-1] = -9.81
+    p0 = rho * 9.81 * (10.0 - x[:, -1])
+    p = p0.copy()
+    smooth_pressure(x, kind, p, off, nbr, radius, rho, g, 0.5, len(x), alpha, np.zeros(len(x)))
+    np.testing.assert_allclose(p, p0, rtol=ROUNDING, atol=0)
+
+    delta = 5000.0
+    p = p0.copy()
+    p[c] += delta
+    smooth_pressure(x, kind, p, off, nbr, radius, rho, g, 0.5, len(x), alpha, np.zeros(len(x)))
+    assert p[c] - p0[c] == pytest.approx((1 - alpha) * delta, rel=ROUNDING)
+    for j in nbr[off[c]:off[c + 1]]:
+        nj = nbr[off[j]:off[j + 1]]
+        w = np.array([weight(max(np.linalg.norm(x[k] - x[j]), 0.5), radius) for k in nj])
+        share = alpha * delta * w[list(nj).index(c)] / w.sum()
+        assert p[j] - p0[j] == pytest.approx(share, rel=1e-9)

@@ -77,6 +77,9 @@ class PressureCfg(Section):
     delta: Annotated[float, Field(gt=0, le=5)] = 0.25  #: Delta of eq 18
     reference_pressure: NonNeg | None = None  #: P0 of eq 18, Pa (default: see docs)
     zero_pressure_ratio: Annotated[float, Field(gt=0, lt=1)] = 0.99  #: n_fs / n0 (docs/method.md)
+    #: alpha: fluid P <- (1 - alpha) P + alpha * kernel average of the neighbours' P (docs/method.md);
+    #: 0 is the report's method; below 1, since the average alone leaves particle-pair modes unresisted
+    smoothing: Annotated[float, Field(ge=0, lt=1)] = 0.0
 
     @field_validator("model")
     @classmethod

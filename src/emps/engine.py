@@ -12,8 +12,9 @@ each one parallel region, gather-style (particle i writes only its own slots):
    The few particles that collide are then moved (x** = x* + dt du) and the number density (and
    pressure) of every particle whose list holds a moved particle is recomputed at x**: the result
    is exactly that of a density pass after the collision pass, without a second full pass;
-3. ``walls``: wall-particle pressures from the fluid around them (and the neighbourhood minimum
-   of P for the ``min`` and ``cmps`` gradients);
+3. ``walls``: wall-particle pressures from the fluid around them; with ``pressure.smoothing``
+   the fluid pressures blended with their neighbours' (``smooth``); the neighbourhood minimum
+   of P for the ``min`` and ``cmps`` gradients;
 4. ``correct`` at x**: the pressure gradient, u^{k+1} and x^{k+1} back into the first buffer,
    the largest speed (time step, instability), out-of-domain particles, the largest move.
 
@@ -60,7 +61,8 @@ F_CFL_L0, F_C, F_VISC_LIMIT, F_MAX_STEP, F_FIXED, F_NU, F_RHO, F_G = 0, 1, 2, 3,
 F_RE_L, F_RE_N, F_RE_G, F_COEF_L, F_COEF_G, F_COL, F_REST, F_FLOOR, F_HALF_SKIN, F_VMAX = range(10, 20)
 F_LO, F_HI, F_PRM = 20, 23, 26  # 3, 3 and 5 entries
 F_INV_H, F_RLIST = 31, 32  # cell grid: 1 / cell size, list radius
-N_FP = 33
+F_SMOOTH = 33  # pressure.smoothing
+N_FP = 34
 # int parameters (ip)
 I_LAP, I_GRAD, I_PCODE, I_WALL, I_INTERVAL, I_NF, I_NLIST, I_STRIDE, I_REACH, I_WALLWALL, I_EXTRA = range(11)
 N_IP = 11
@@ -261,6 +263,33 @@ def _wall_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
 
 
 @njit(inline="always", **KW)
+def _smooth_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor, alpha):
+    """Blend of P_i with the kernel average of the carriers around i (``operators.smooth_pressure``)."""
+    x0, x1 = X[0, i], X[1, i]
+    x2 = X[2, i] if D > 2 else 0.0
+    sw = 0.0
+    sp = 0.0
+    for q in range(a, b):
+        j = nbr[q]
+        d0 = X[0, j] - x0
+        d1 = X[1, j] - x1
+        r2 = d0 * d0 + d1 * d1
+        h = g0 * d0 + g1 * d1
+        if D > 2:
+            d2 = X[2, j] - x2
+            r2 += d2 * d2
+            h += g2 * d2
+        w = re / max(math.sqrt(r2), floor) - 1.0
+        w = w if r2 < re2 else 0.0
+        sw += w
+        sp += w * (P[j] - rho * h)
+    if sw > 0.0:
+        v = sp / sw
+        return (1.0 - alpha) * P[i] + alpha * (v if v > 0.0 else 0.0)
+    return P[i]
+
+
+@njit(inline="always", **KW)
 def _pmin_row(i, X, P, nbr, a, b, re2):
     D = X.shape[0]
     m = P[i]
@@ -393,6 +422,28 @@ def pass_walls(X, P, pmin, nbr, cnt, stride, n_act, fp, ip):
     else:
         for i in prange(nf, n_list):
             P[i] = _wall_row(3, i, X, P, nbr, i * stride, i * stride + cnt[0, i], re, re2, rho, g0, g1, g2, floor)
+
+
+@njit(parallel=True, **KW)
+def pass_smooth(X, P, PS, nbr, cnt, stride, n_act, fp, ip):
+    """Pressure smoothing of the active fluid (after the wall pressures): new values into ``PS``
+    first, so that every average reads the unsmoothed pressures."""
+    re = fp[F_RE_G]
+    re2 = re * re
+    rho = fp[F_RHO]
+    g0, g1, g2 = fp[F_G], fp[F_G + 1], fp[F_G + 2]
+    floor = fp[F_FLOOR]
+    alpha = fp[F_SMOOTH]
+    if X.shape[0] == 2:
+        for i in prange(n_act):
+            PS[i] = _smooth_row(2, i, X, P, nbr, i * stride, i * stride + cnt[1, i], re, re2, rho, g0, g1, g2,
+                                floor, alpha)
+    else:
+        for i in prange(n_act):
+            PS[i] = _smooth_row(3, i, X, P, nbr, i * stride, i * stride + cnt[1, i], re, re2, rho, g0, g1, g2,
+                                floor, alpha)
+    for i in prange(n_act):
+        P[i] = PS[i]
 
 
 @njit(parallel=True, **KW)
@@ -546,7 +597,7 @@ def resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, fp, 
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff, alist, ids,
+def advance(X, U, X2, U2, Xref, kind, N, P, pmin, PS, DU, moved, outflag, mlist, aff, alist, ids,
             nbr, cnt, fp, ip, st, si, wf, wi, grid, t_stop, max_steps, dt_given, max_phases):
     """Run steps until ``t_stop`` (the step that reaches it is shortened to land on it), after
     ``max_steps`` steps, or until Python is needed; returns the reason (``REASONS``).
@@ -624,6 +675,8 @@ def advance(X, U, X2, U2, Xref, kind, N, P, pmin, DU, moved, outflag, mlist, aff
             n_act = si[J_NACT]
             dt = st[S_DT]
             pass_walls(X2, P, pmin, nbr, cnt, stride, n_act, fp, ip)
+            if fp[F_SMOOTH] > 0.0:
+                pass_smooth(X2, P, PS, nbr, cnt, stride, n_act, fp, ip)
             if ip[I_GRAD] != GRAD_SUM:
                 pass_pmin(X2, P, pmin, nbr, cnt, stride, n_act, fp, ip)
             vmax, bad, dmax, out = pass_correct(X2, U2, X, U, Xref, outflag, ids, P, pmin, nbr, cnt, stride, n_act,
@@ -708,6 +761,7 @@ class Engine:
         self.mlist = np.zeros(nf, np.int64)
         self.alist = np.zeros(nf, np.int64)
         self.pmin = np.zeros(n)
+        self.ps = np.zeros(nf)  # pressure smoothing
         # list stride: lattice neighbours within r_list, with room for compression
         n_lat = len(lattice_offsets(self.r_list / sim.l0, d))
         self.stride = int(1.3 * n_lat) + 8
@@ -746,6 +800,7 @@ class Engine:
         fp[F_COL] = case.collision.distance * sim.l0
         fp[F_REST] = case.collision.restitution
         fp[F_FLOOR] = 0.5 * sim.l0
+        fp[F_SMOOTH] = case.pressure.smoothing
         fp[F_HALF_SKIN] = 0.5 * case.neighbours.skin * sim.l0
         fp[F_VMAX] = sim.max_velocity
         fp[F_LO:F_LO + self.d] = sim.lo
@@ -828,7 +883,7 @@ class Engine:
             previous = numba.set_parallel_chunksize(chunk if threads > 1 else 0)
             try:
                 reason = advance(p.xt, p.ut, self.X2, self.U2, self.Xref, p.kind, p.number_density, p.pressure,
-                                 self.pmin, self.DU, self.moved, self.outflag, self.mlist, self.aff, self.alist, p.ids,
+                                 self.pmin, self.ps, self.DU, self.moved, self.outflag, self.mlist, self.aff, self.alist, p.ids,
                                  self.nbr, self.cnt, self.fp, self.ip, self.st, self.si, self.wf, self.wi, self._grid(),
                                  float(t_stop), int(left), float(dt), int(max_phases))
             finally:

@@ -195,3 +195,41 @@ def wall_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, first, last):
             sp += w * (p[j] - rho * h)
         v = sp / sw if sw > 0.0 else 0.0
         p[i] = v if v > 0.0 else 0.0
+
+
+@njit(parallel=True, cache=True)
+def smooth_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, nf, alpha, buf):
+    """Pressure smoothing (``pressure.smoothing = alpha``, docs/method.md): each fluid particle's
+    pressure becomes ``(1 - alpha) P_i + alpha P~_i``, with ``P~_i`` the kernel average of the
+    pressure carriers around it (fluid and wall, not i itself) carried to x_i by the hydrostatic
+    correction, as for a wall particle (``wall_pressure``); a particle with no carrier within
+    ``re`` keeps its pressure. All averages are taken from the unsmoothed pressures (``buf``
+    holds the new fluid values until every row is done), so a hydrostatic field is left as it is."""
+    d = x.shape[1]
+    re2 = re * re
+    for i in prange(nf):
+        if kind[i] != FLUID:
+            buf[i] = p[i]
+            continue
+        sw = 0.0
+        sp = 0.0
+        for q in range(nbr_off[i], nbr_off[i + 1]):
+            j = nbr[q]
+            if not carries_pressure(kind[j]):
+                continue
+            r2 = dist2(x, i, j)
+            if r2 >= re2:
+                continue
+            w = weight(max(math.sqrt(r2), floor), re)
+            h = 0.0
+            for k in range(d):
+                h += g[k] * (x[j, k] - x[i, k])
+            sw += w
+            sp += w * (p[j] - rho * h)
+        if sw > 0.0:
+            v = sp / sw
+            buf[i] = (1.0 - alpha) * p[i] + alpha * (v if v > 0.0 else 0.0)
+        else:
+            buf[i] = p[i]
+    for i in prange(nf):
+        p[i] = buf[i]

@@ -107,6 +107,7 @@ class Simulation:
         self._speed = np.zeros(p.n_fluid)
         self._pmin = np.zeros(n)
         self._nstar = np.zeros(p.n_fluid)
+        self._pbuf = np.zeros(p.n_fluid)  # pressure smoothing
         self._p_prm = self.pressure_model.kernel_params()
         self.wall_terms = self.wall.stepper_terms(self)
         self._t, self._steps, self._umax = 0.0, 0, 0.0
@@ -168,7 +169,8 @@ class Simulation:
         umax = correct(p.x, p.u, p.kind, nl.nbr_off, nl.nbr, dt, p.n_fluid, p.n_list, case.fluid.density,
                        case.collision.distance * self.l0, case.collision.restitution, self.re_n, self.re_g,
                        self.grad_coef, self.grad_model, self.pressure_model.code, self._p_prm, self.g, 0.5 * self.l0,
-                       self._nstar, p.pressure, self._pmin, self._grad, self._ubuf, self._speed, self.wall_terms)
+                       self._nstar, p.pressure, self._pmin, self._grad, self._ubuf, self._speed, self.wall_terms,
+                       case.pressure.smoothing, self._pbuf)
         p.number_density[: p.n_fluid] = self._nstar
         self.t += dt
         self.steps += 1

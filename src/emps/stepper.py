@@ -7,6 +7,8 @@ One step from ``t^k`` to ``t^{k+1}`` (``dt`` s):
 2. too-close particles: collision treatment at ``x*`` (changes ``u*`` and ``x*``);
 3. number density ``n*`` (eq 5) at ``x*`` and pressure ``P(n*)`` of the fluid; wall particles
    take the kernel average of the fluid pressures around them (``operators.wall_pressure``);
+   with ``pressure.smoothing`` > 0 the fluid pressures are then blended with the kernel average
+   of their neighbours' (``operators.smooth_pressure``);
 4. corrector: ``u^{k+1} = u* - dt/rho <grad P>*``, ``x^{k+1} = x* + dt (u^{k+1} - u*)``.
 
 The compiled ``predict`` and ``correct`` each make one call into numba; the Python side only
@@ -20,7 +22,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .operators import collision, laplacian, minimum_pressure, number_density, pressure_gradient, wall_pressure
+from .operators import (collision, laplacian, minimum_pressure, number_density, pressure_gradient, smooth_pressure,
+                        wall_pressure)
 from .particles import FLUID, OUT
 from .pressure import pressure_kernel
 from .walls.one_layer import ONE_LAYER, add_wall_gradient, impermeability, wall_density, wall_predict
@@ -75,7 +78,7 @@ def predict(x, u, kind, nbr_off, nbr, re_lap, lap_coef, lap_model, nu, g, dt, nf
 @njit(cache=True)
 def correct(x, u, kind, nbr_off, nbr, dt, nf, n_list, rho,
             col_dist, restitution, re_n, re_grad, grad_coef, grad_model, p_code, p_prm, g, p_floor,
-            n_star, p, pmin, grad, ubuf, speed, wall):
+            n_star, p, pmin, grad, ubuf, speed, wall, smoothing, pbuf):
     collision(x, u, kind, nbr_off, nbr, col_dist, restitution, nf, ubuf)
     _apply_collision(x, u, ubuf, kind, dt, nf)
     number_density(x, kind, nbr_off, nbr, re_n, nf, n_star)
@@ -83,6 +86,8 @@ def correct(x, u, kind, nbr_off, nbr, dt, nf, n_list, rho,
         wall_density(x, kind, nf, wall, n_star)
     pressure_kernel(n_star, kind, p, nf, p_code, p_prm)
     wall_pressure(x, kind, p, nbr_off, nbr, re_grad, rho, g, p_floor, nf, n_list)
+    if smoothing > 0.0:
+        smooth_pressure(x, kind, p, nbr_off, nbr, re_grad, rho, g, p_floor, nf, smoothing, pbuf)
     if grad_model != 0:
         minimum_pressure(x, kind, p, nbr_off, nbr, re_grad, pmin)
     pressure_gradient(x, kind, p, pmin, nbr_off, nbr, re_grad, grad_coef, grad_model, nf, grad)
