@@ -206,3 +206,17 @@ def test_hydrostatic_metrics_of_a_synthetic_oscillation():
     assert m["p_A_peak_to_peak_Pa"]["value"] == pytest.approx(80, rel=1e-6)
     assert m["p_A_mean_Pa"]["pass"] is True
     assert "profile_depth_rms" not in m  # no VTU frames: no profile metrics
+
+
+def test_running_mean_and_averaged_peak():
+    """A rectangular pulse of height A and duration tau, averaged over a width W > tau, peaks at
+    A tau / W (exact on a grid where tau and W are whole numbers of samples); a constant record
+    is unchanged; a width under two samples leaves the record as it is."""
+    t = np.arange(0, 2.0, 0.001)
+    p = np.where((t >= 1.0) & (t < 1.004), 7.0, 1.0)  # 4 samples of 7 on a background of 1
+    assert M.averaged_peak(t, p, 0.9, 0.5, 0.010) == pytest.approx(1.0 + 6.0 * 4 / 10, rel=1e-12)
+    assert M.averaged_peak(t, p, 0.9, 0.5, 0.0) == pytest.approx(7.0)
+    tc, pc = M.running_mean(t, np.full_like(t, 3.0), 0.05)
+    assert len(tc) == len(t) - 49 and np.allclose(pc, 3.0, rtol=1e-14)
+    assert tc[0] == pytest.approx(0.0245, rel=1e-12)  # the centre of the first full window
+    assert math.isnan(M.averaged_peak(t, p, float("nan"), 0.5, 0.01))

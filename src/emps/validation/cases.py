@@ -45,6 +45,7 @@ LOB_LEVEL = {
 IMPACT_THRESHOLD, IMPACT_WINDOW = 0.1, 1.0
 #: Dam-break front bound (Z RMS against Martin & Moyce), the issue's acceptance figure.
 FRONT_RMS_BOUND = 0.15
+PEAK_AVERAGE_S = 0.010  # s, the running mean of the averaged peaks (docs/validation.md, "Impact peaks")
 #: Lobovsky P1 first-impact peak: within 30 % of the experiment's (the issue's acceptance figure;
 #: peaks of single realisations scatter by tens of per cent between repetitions, Lobovsky 2014).
 P1_PEAK_BOUND = 0.30
@@ -266,6 +267,13 @@ class Lobovsky(Validator):
                 es["peak"], "p/(rho g H)", f"{where}: largest p/(rho g H) within {IMPACT_WINDOW} of t sqrt(g/H) after "
                 "the impact time; simulation sampled at output.probe_interval, experiment at 20 kHz (one realisation)",
                 reference=ee["peak"], relative=True, bound=P1_PEAK_BOUND if name == "P1" else None)
+            w = PEAK_AVERAGE_S * s  # in t sqrt(g/H)
+            m[f"{name}_first_peak_10ms"] = metric(
+                M.averaged_peak(ts, ps, es["impact_time"], IMPACT_WINDOW, w), "p/(rho g H)",
+                f"{where}: largest {1000 * PEAK_AVERAGE_S:g} ms running mean of p/(rho g H) centred within "
+                f"{IMPACT_WINDOW} of t sqrt(g/H) after the impact time, both records averaged alike (the peak at the "
+                "time resolution at which the weakly compressible model's impact load is repeatable; information only)",
+                reference=M.averaged_peak(te, pe, ee["impact_time"], IMPACT_WINDOW, w), relative=True)
             js, je = self._impulse(ts, ps, es["impact_time"]), self._impulse(te, pe, ee["impact_time"])
             m[f"{name}_impulse"] = metric(js, "p/(rho g H) x t sqrt(g/H)", f"{where}: integral of p/(rho g H) over "
                                           f"t sqrt(g/H) from the impact time to {IMPACT_WINDOW} after it (trapezoids; "

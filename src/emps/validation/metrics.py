@@ -67,6 +67,32 @@ def impact(t, p, threshold: float, window: float) -> dict:
     return {"impact_time": ti, "peak": float(p[k]), "peak_time": float(t[k])}
 
 
+def running_mean(t, p, width: float):
+    """Centred running mean of ``p`` over ``width`` (units of ``t``) of a uniformly sampled record:
+    ``(t_c, p_c)`` at the centres of the full windows (a record shorter than the width gives
+    empty arrays; a width below two samples returns the record)."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    if len(t) < 2:
+        return t, p
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    n = int(round(width / dt))
+    if n < 2:
+        return t, p
+    k = np.full(n, 1.0 / n)
+    return np.convolve(t, k, mode="valid"), np.convolve(p, k, mode="valid")
+
+
+def averaged_peak(t, p, t0: float, window: float, width: float) -> float:
+    """Largest running mean over ``width`` (``running_mean``) whose centre lies in
+    ``[t0, t0 + window]``: the peak at a time resolution of ``width``. NaN if ``t0`` is NaN or no
+    centre falls there."""
+    if not math.isfinite(t0):
+        return float("nan")
+    tc, pc = running_mean(t, p, width)
+    sel = (tc >= t0) & (tc <= t0 + window)
+    return float(pc[sel].max()) if sel.any() else float("nan")
+
+
 def window_stats(t, v, t0: float, t1: float) -> dict:
     """Mean, standard deviation and peak-to-peak (max - min) of ``v`` over ``t0 <= t <= t1``."""
     t, v = np.asarray(t, float), np.asarray(v, float)
