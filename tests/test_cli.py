@@ -60,6 +60,9 @@ BAD = [
     (["--set", "pressure.delta=[1,2]"], "pressure.delta"),
     (["--set", "nothing"], "nothing"),
     (["--set", "bogus.key=1"], "bogus"),
+    (["--set", "pressure.smoothing=1"], "pressure.smoothing"),
+    (["--set", "probes.0.normal=[0, 1]"], "probes.0"),  # the front probe
+    (["--set", "probes.1.normal=[0, 0, 1]"], "probes.1.normal"),
 ]
 
 

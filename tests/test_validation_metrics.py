@@ -220,3 +220,26 @@ def test_running_mean_and_averaged_peak():
     assert len(tc) == len(t) - 49 and np.allclose(pc, 3.0, rtol=1e-14)
     assert tc[0] == pytest.approx(0.0245, rel=1e-12)  # the centre of the first full window
     assert math.isnan(M.averaged_peak(t, p, float("nan"), 0.5, 0.01))
+
+
+def test_pressure_probe_with_a_normal_sees_only_its_side_of_the_face():
+    """A sensor on top of a box (plane y = 0, normal +y): a loaded wall particle and a fluid
+    particle below the plane (the neighbouring face's water) do not count; with no fluid above
+    it reads 0 (dry); with one fluid particle above, it reads that particle's pressure carried to
+    the probe by the hydrostatic term. Without the normal the same probe averages them all."""
+    from emps.probes import PressureProbe
+
+    class P:
+        def __init__(self, x, kind, p):
+            self.x, self.kind, self.pressure = np.array(x, float), np.array(kind, np.int8), np.array(p, float)
+            self.n_fluid = len(x)
+
+    rho, g, l0 = 1000.0, [0.0, -9.81], 0.01
+    below = [[0.01, -0.005], [0.015, -0.02]]  # a wall particle and a fluid particle under the plane
+    kinds = [WALL, FLUID]
+    loads = [30e3, 30e3]
+    top = PressureProbe("P5", [0.0, 0.0], 0.035, l0, rho, g, normal=[0.0, 2.0])
+    assert top.sample(P(below, kinds, loads)) == 0.0
+    wet = P(below + [[0.0, 0.02]], kinds + [FLUID], loads + [500.0])
+    assert top.sample(wet) == pytest.approx(500.0 + rho * 9.81 * 0.02, rel=1e-12)
+    assert PressureProbe("P5", [0.0, 0.0], 0.035, l0, rho, g).sample(wet) > 10e3

@@ -156,11 +156,16 @@ class Probe(Section):
     name: str
     kind: Literal["pressure", "front", "level"]
     point: list[float] | None = None  #: m; pressure: the point; level: its horizontal position (d - 1)
+    #: pressure probe on a wall face: the face's normal into the fluid; only the fluid particles on
+    #: that side of the face's plane count (docs/method.md, "Probes")
+    normal: list[float] | None = None
 
     @model_validator(mode="after")
     def _point(self):
         if self.kind in ("pressure", "level") and self.point is None:
             raise ValueError(f"a {self.kind} probe needs a point")
+        if self.normal is not None and self.kind != "pressure":
+            raise ValueError("only a pressure probe takes a normal")
         return self
 
 
@@ -246,6 +251,8 @@ class Case(Section):
             if pr.point is not None and len(pr.point) != need:
                 what = " (the gauge's horizontal position)" if pr.kind == "level" else ""
                 raise _KeyError(f"probes.{k}.point", f"needs {need} components{what}")
+            if pr.normal is not None and (len(pr.normal) != d or not any(pr.normal)):
+                raise _KeyError(f"probes.{k}.normal", f"needs {d} components, not all zero")
         return self
 
 

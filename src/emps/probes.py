@@ -9,6 +9,9 @@ where w is the E-MPS weight (eq 4) with radius ``re_grad``, its distance floored
 collision distance's default) so that a particle sitting on the probe does not get an infinite
 weight. The result is floored at 0 (a probe in air reads 0). The same formula serves a point
 inside the fluid, on a wall line, or behind it (wall particles carry pressure in every wall model).
+A probe given a ``normal`` n (a sensor on a wall face, n pointing into the fluid) counts only the
+fluid particles with (x_j - X) . n > 0: it sees its own side of the face and not the wall
+particles of a neighbouring face, whose pressure comes from water the sensor does not touch.
 
 Front probe (m): the position of the surge front, measured from the inner face of the left wall
 (x = 0): the rightmost fluid particle of the largest cluster of fluid particles, two particles
@@ -34,9 +37,10 @@ from .particles import FLUID, WALL
 
 
 class PressureProbe:
-    def __init__(self, name, point, radius, l0, rho, g):
+    def __init__(self, name, point, radius, l0, rho, g, normal=None):
         self.name = name
         self.point = np.asarray(point, dtype=np.float64)
+        self.normal = None if normal is None else np.asarray(normal, dtype=np.float64) / np.linalg.norm(normal)
         self.radius = radius
         self.floor = 0.5 * l0
         self.rho = rho
@@ -56,6 +60,8 @@ class PressureProbe:
         dx = x[idx] - self.point
         r = np.sqrt((dx**2).sum(axis=1))
         keep = r < self.radius
+        if self.normal is not None:
+            keep &= (particles.kind[idx] == FLUID) & (dx @ self.normal > 0.0)
         if not keep.any():
             return 0.0
         idx, dx, r = idx[keep], dx[keep], np.maximum(r[keep], self.floor)
@@ -127,7 +133,8 @@ class ProbeSet:
         self.probes = []
         for p in case.probes:
             if p.kind == "pressure":
-                self.probes.append(PressureProbe(p.name, p.point, re_grad_m, l0, case.fluid.density, case.fluid.gravity))
+                self.probes.append(PressureProbe(p.name, p.point, re_grad_m, l0, case.fluid.density, case.fluid.gravity,
+                                                 p.normal))
             elif p.kind == "level":
                 self.probes.append(LevelProbe(p.name, p.point, l0))
             else:
