@@ -239,7 +239,9 @@ def _grad_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
 
 
 @njit(inline="always", **KW)
-def _wall_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
+def _carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
+    """(sum_j w, sum_j w (P_j - rho g . (x_j - x_i))) over the list entries a..b within re,
+    distances floored at ``floor``: the kernel average of pressures carried to x_i."""
     x0, x1 = X[0, i], X[1, i]
     x2 = X[2, i] if D > 2 else 0.0
     sw = 0.0
@@ -258,6 +260,12 @@ def _wall_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
         w = w if r2 < re2 else 0.0
         sw += w
         sp += w * (P[j] - rho * h)
+    return sw, sp
+
+
+@njit(inline="always", **KW)
+def _wall_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
+    sw, sp = _carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor)
     v = sp / sw if sw > 0.0 else 0.0
     return v if v > 0.0 else 0.0
 
@@ -265,24 +273,7 @@ def _wall_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
 @njit(inline="always", **KW)
 def _smooth_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor, alpha):
     """Blend of P_i with the kernel average of the carriers around i (``operators.smooth_pressure``)."""
-    x0, x1 = X[0, i], X[1, i]
-    x2 = X[2, i] if D > 2 else 0.0
-    sw = 0.0
-    sp = 0.0
-    for q in range(a, b):
-        j = nbr[q]
-        d0 = X[0, j] - x0
-        d1 = X[1, j] - x1
-        r2 = d0 * d0 + d1 * d1
-        h = g0 * d0 + g1 * d1
-        if D > 2:
-            d2 = X[2, j] - x2
-            r2 += d2 * d2
-            h += g2 * d2
-        w = re / max(math.sqrt(r2), floor) - 1.0
-        w = w if r2 < re2 else 0.0
-        sw += w
-        sp += w * (P[j] - rho * h)
+    sw, sp = _carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor)
     if sw > 0.0:
         v = sp / sw
         return (1.0 - alpha) * P[i] + alpha * (v if v > 0.0 else 0.0)

@@ -168,6 +168,30 @@ def collision(x, u, kind, nbr_off, nbr, dist, restitution, n_rows, u_out):
                     u_out[i, k] -= (1.0 + restitution) * share * vn * (x[j, k] - x[i, k]) / r
 
 
+@njit(inline="always", cache=True)
+def carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, fluid_only):
+    """(sum_j w_ij, sum_j w_ij (P_j - rho g . (x_j - x_i))) over the fluid neighbours of i (or all
+    pressure carriers) within ``re``, distances floored at ``floor`` (m)."""
+    d = x.shape[1]
+    re2 = re * re
+    sw = 0.0
+    sp = 0.0
+    for q in range(nbr_off[i], nbr_off[i + 1]):
+        j = nbr[q]
+        if (kind[j] != FLUID) if fluid_only else (not carries_pressure(kind[j])):
+            continue
+        r2 = dist2(x, i, j)
+        if r2 >= re2:
+            continue
+        w = weight(max(math.sqrt(r2), floor), re)
+        h = 0.0
+        for k in range(d):
+            h += g[k] * (x[j, k] - x[i, k])
+        sw += w
+        sp += w * (p[j] - rho * h)
+    return sw, sp
+
+
 @njit(parallel=True, cache=True)
 def wall_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, first, last):
     """Pressure (Pa) of wall particles ``first <= i < last`` from the fluid around them: the
@@ -175,24 +199,8 @@ def wall_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, first, last):
     ``re`` (the report: wall pressures "calculated by summation of fluid particles in their
     neighbourhoods"), with the hydrostatic correction; distances floored at ``floor`` (m);
     0 when no fluid is near, and never negative."""
-    d = x.shape[1]
-    re2 = re * re
     for i in prange(first, last):
-        sw = 0.0
-        sp = 0.0
-        for q in range(nbr_off[i], nbr_off[i + 1]):
-            j = nbr[q]
-            if kind[j] != FLUID:
-                continue
-            r2 = dist2(x, i, j)
-            if r2 >= re2:
-                continue
-            w = weight(max(math.sqrt(r2), floor), re)
-            h = 0.0
-            for k in range(d):
-                h += g[k] * (x[j, k] - x[i, k])
-            sw += w
-            sp += w * (p[j] - rho * h)
+        sw, sp = carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, True)
         v = sp / sw if sw > 0.0 else 0.0
         p[i] = v if v > 0.0 else 0.0
 
@@ -205,27 +213,11 @@ def smooth_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, nf, alpha, buf)
     correction, as for a wall particle (``wall_pressure``); a particle with no carrier within
     ``re`` keeps its pressure. All averages are taken from the unsmoothed pressures (``buf``
     holds the new fluid values until every row is done), so a hydrostatic field is left as it is."""
-    d = x.shape[1]
-    re2 = re * re
     for i in prange(nf):
         if kind[i] != FLUID:
             buf[i] = p[i]
             continue
-        sw = 0.0
-        sp = 0.0
-        for q in range(nbr_off[i], nbr_off[i + 1]):
-            j = nbr[q]
-            if not carries_pressure(kind[j]):
-                continue
-            r2 = dist2(x, i, j)
-            if r2 >= re2:
-                continue
-            w = weight(max(math.sqrt(r2), floor), re)
-            h = 0.0
-            for k in range(d):
-                h += g[k] * (x[j, k] - x[i, k])
-            sw += w
-            sp += w * (p[j] - rho * h)
+        sw, sp = carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, False)
         if sw > 0.0:
             v = sp / sw
             buf[i] = (1.0 - alpha) * p[i] + alpha * (v if v > 0.0 else 0.0)
