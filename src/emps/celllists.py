@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .particles import OUT
+from .pairs import offset
 
 
 @njit(inline="always", cache=True)
@@ -141,12 +142,7 @@ def _scan_block(D, X, i, ci, dims, reach, r2max, start, items, use_items, nbr, b
             row = (b2 * dims[1] + b1) * dims[0]
             for q in range(start[row + lo0], start[row + hi0 + 1]):
                 j = items[q] if use_items else q
-                d0 = X[0, j] - x0
-                d1 = X[1, j] - x1
-                r2 = d0 * d0 + d1 * d1
-                if D > 2:
-                    d2 = X[2, j] - x2
-                    r2 += d2 * d2
+                d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
                 # branch-free append (whether a candidate qualifies is unpredictable): write it at
                 # the row's end, keep it by advancing m; past the stride the last slot is reused
                 nbr[base + min(m, stride - 1)] = j

@@ -47,6 +47,7 @@ from numba import njit, prange
 from .celllists import CellGrid, bin_static, build_lists, permute_columns, permute_vector, sort_fluid
 from .kernel import lattice_offsets
 from .operators import GRAD_SUM, LAP_STANDARD
+from .pairs import offset
 from .particles import OUT
 from .pressure import pressure_of
 from .walls.terms import WI_W, collision_term, constrain_term, density_term, gradient_term, laplacian_term
@@ -91,12 +92,7 @@ def _lap_row(D, model, i, X, U, nbr, a, b_fluid, b, re, re2):
     if model == LAP_STANDARD:
         for q in range(a, b_fluid):
             j = nbr[q]
-            d0 = X[0, j] - x0
-            d1 = X[1, j] - x1
-            r2 = d0 * d0 + d1 * d1
-            if D > 2:
-                d2 = X[2, j] - x2
-                r2 += d2 * d2
+            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
             g = re / math.sqrt(r2) - 1.0
             g = g if (r2 < re2) & (r2 > 0.0) else 0.0
             s0 += g * (U[0, j] - u0)
@@ -107,12 +103,7 @@ def _lap_row(D, model, i, X, U, nbr, a, b_fluid, b, re, re2):
         sg = 0.0
         for q in range(b_fluid, b):
             j = nbr[q]
-            d0 = X[0, j] - x0
-            d1 = X[1, j] - x1
-            r2 = d0 * d0 + d1 * d1
-            if D > 2:
-                d2 = X[2, j] - x2
-                r2 += d2 * d2
+            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
             g = re / math.sqrt(r2) - 1.0
             sg += g if (r2 < re2) & (r2 > 0.0) else 0.0
         s0 -= sg * u0
@@ -121,12 +112,7 @@ def _lap_row(D, model, i, X, U, nbr, a, b_fluid, b, re, re2):
     else:
         for q in range(a, b):
             j = nbr[q]
-            d0 = X[0, j] - x0
-            d1 = X[1, j] - x1
-            r2 = d0 * d0 + d1 * d1
-            if D > 2:
-                d2 = X[2, j] - x2
-                r2 += d2 * d2
+            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
             r = math.sqrt(r2)
             g = re / (r * r * r)
             g = g if (r2 < re2) & (r2 > 0.0) else 0.0
@@ -146,12 +132,7 @@ def _density_row(D, i, X, nbr, a, b, re, re2, c2):
     close = 0
     for q in range(a, b):
         j = nbr[q]
-        d0 = X[0, j] - x0
-        d1 = X[1, j] - x1
-        r2 = d0 * d0 + d1 * d1
-        if D > 2:
-            d2 = X[2, j] - x2
-            r2 += d2 * d2
+        d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
         w = re / math.sqrt(r2) - 1.0
         s += w if (r2 < re2) & (r2 > 0.0) else 0.0
         close += 1 if (r2 < c2) & (r2 > 0.0) else 0
@@ -170,10 +151,7 @@ def _collision_row(D, i, X, U, nbr, a, b_fluid, b, c2, e):
     hit = False
     for q in range(a, b):
         j = nbr[q]
-        d0 = X[0, j] - x0
-        d1 = X[1, j] - x1
-        d2 = X[2, j] - x2 if D > 2 else 0.0
-        r2 = d0 * d0 + d1 * d1 + d2 * d2
+        d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
         if r2 >= c2 or r2 == 0.0:
             continue
         r = math.sqrt(r2)
@@ -201,12 +179,7 @@ def _grad_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
     if model == GRAD_SUM:
         for q in range(a, b):
             j = nbr[q]
-            d0 = X[0, j] - x0
-            d1 = X[1, j] - x1
-            r2 = d0 * d0 + d1 * d1
-            if D > 2:
-                d2 = X[2, j] - x2
-                r2 += d2 * d2
+            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
             ir2 = 1.0 / r2
             f = (pi + P[j]) * (re * math.sqrt(ir2) - 1.0) * ir2  # (P_i + P_j) w(r) / r^2
             f = f if (r2 < re2) & (r2 > 0.0) else 0.0
@@ -218,12 +191,7 @@ def _grad_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
         pmi = pmin[i]
         for q in range(a, b):
             j = nbr[q]
-            d0 = X[0, j] - x0
-            d1 = X[1, j] - x1
-            r2 = d0 * d0 + d1 * d1
-            if D > 2:
-                d2 = X[2, j] - x2
-                r2 += d2 * d2
+            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
             if model == 1:  # min
                 pair = P[j] - pmi
             else:  # cmps, eq 13
@@ -248,13 +216,9 @@ def _carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
     sp = 0.0
     for q in range(a, b):
         j = nbr[q]
-        d0 = X[0, j] - x0
-        d1 = X[1, j] - x1
-        r2 = d0 * d0 + d1 * d1
+        d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
         h = g0 * d0 + g1 * d1
         if D > 2:
-            d2 = X[2, j] - x2
-            r2 += d2 * d2
             h += g2 * d2
         w = re / max(math.sqrt(r2), floor) - 1.0
         w = w if r2 < re2 else 0.0

@@ -60,6 +60,8 @@ import math
 
 from numba import njit
 
+from ..pairs import offset
+
 WALL_TERMS = {"particles": 0, "one-layer": 1}
 ONE_LAYER = 1
 
@@ -351,13 +353,9 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
         sp = 0.0
         for q in range(qa, qb):
             j = nbr[q]
-            d0 = X[0, j] - x0
-            d1 = X[1, j] - x1
-            r2 = d0 * d0 + d1 * d1
+            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
             h = -(g0 * d0 + g1 * d1)
             if D > 2:
-                d2 = X[2, j] - x2
-                r2 += d2 * d2
                 h -= g2 * d2
             if r2 < re2:
                 w = re / max(math.sqrt(r2), floor) - 1.0
