@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from emps.kernel import LatticeConstants
-from emps.operators import GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian, minimum_pressure, pressure_gradient
+from emps.operators import (GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian, laplacian_coefficient, minimum_pressure,
+                            pressure_gradient)
 
 RADII = [(2, 3.5), (2, 2.1), (3, 2.1), (3, 3.5)]
 ROUNDING = 1e-11
@@ -23,11 +24,11 @@ def _grad(x, kind, off, nbr, p, radius, model, dim):
     return out
 
 
-def _lap(x, kind, off, nbr, u, radius, model, dim):
+def _lap(x, kind, off, nbr, u, radius, model, dim, l0=1.0):
     c = LatticeConstants.compute(radius, dim)
-    coef = 2 * dim / (c.n0 * c.lambda0) if model == "standard" else 2 * dim / c.inv_r_sum
+    coef = laplacian_coefficient(LAPLACIAN_MODELS[model], c, dim, l0)  # the coefficient the solver uses
     out = np.zeros_like(x)
-    laplacian(x, kind, u, off, nbr, radius, coef, LAPLACIAN_MODELS[model], len(x), out)
+    laplacian(x, kind, u, off, nbr, radius * l0, coef, LAPLACIAN_MODELS[model], len(x), out)
     return out
 
 
@@ -73,13 +74,17 @@ def test_min_model_is_not_antisymmetric(make_lattice):
 
 @pytest.mark.parametrize("dim,radius", RADII)
 @pytest.mark.parametrize("model", list(LAPLACIAN_MODELS))
-def test_laplacian_exact_for_quadratic_field(make_lattice, dim, radius, model):
-    x, kind, off, nbr, c = make_lattice(dim, 2 * int(np.ceil(radius)) + 1, radius)
+@pytest.mark.parametrize("l0", [1.0, 0.012])
+def test_laplacian_exact_for_quadratic_field(make_lattice, dim, radius, model, l0):
+    """Exact at any spacing, with the coefficient the solver computes: a first version scaled the
+    higher-order model's coefficient by 1/l0^2 twice (its weight re / r^3 already carries it), so
+    at l0 = 0.012 m its viscosity was 6944 times too large; on the unit lattice that cannot show."""
+    x, kind, off, nbr, c = make_lattice(dim, 2 * int(np.ceil(radius)) + 1, radius, l0=l0)
     # u_k = sum_l A_kl x_l^2 + x_0 x_1 + linear: Laplacian 2 sum_l A_kl
     rng = np.random.default_rng(0)
     A = rng.uniform(-1, 1, (dim, dim))
     u = (x**2) @ A.T + (x[:, 0] * x[:, 1])[:, None] + x @ rng.uniform(-1, 1, (dim, dim))
-    lap = _lap(x, kind, off, nbr, np.ascontiguousarray(u), radius, model, dim)
+    lap = _lap(x, kind, off, nbr, np.ascontiguousarray(u), radius, model, dim, l0)
     np.testing.assert_allclose(lap[c], 2 * A.sum(axis=1), atol=ROUNDING * 100)
 
 

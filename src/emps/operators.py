@@ -46,6 +46,16 @@ def gradient_pair(model, p_i, p_j, pmin_i, pmin_j):
     return (p_i + p_j) - (pmin_i + pmin_j)
 
 
+def laplacian_coefficient(model: int, constants, d: int, l0: float) -> float:
+    """The factor in front of the Laplacian's sum (1/m^2 times the sum's own units): eq 8,
+    2d / (n0 lambda0) with lambda0 in m^2 (the weight w is dimensionless); the higher-order model,
+    2d / sum_lattice(re/r), dimensionless, since its weight re / r^3 already carries 1/m^2.
+    ``constants``: ``kernel.LatticeConstants`` (lattice sums in units of l0)."""
+    if model == LAP_STANDARD:
+        return 2 * d / (constants.n0 * constants.lambda0 * l0 * l0)
+    return 2 * d / constants.inv_r_sum
+
+
 @njit(inline="always", cache=True)
 def laplacian_pair(model, r, re):
     """Weight of ``(phi_j - phi_i)`` in eq 8 (``w(r)``) or eq 17 (``re / r^3``)."""

@@ -19,7 +19,7 @@ from .engine import J_CLAMPED, J_NACT, LEFT_DOMAIN, UNSTABLE, Engine
 from .geometry import domain_bounds, fluid_particles
 from .kernel import LatticeConstants
 from .neighbours import NeighbourList, build_verlet, max_displacement
-from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS, LAP_STANDARD
+from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS, LAP_STANDARD, laplacian_coefficient
 from .particles import FLUID, Particles
 from .pressure import make_pressure_model
 from .probes import ProbeSet
@@ -84,10 +84,7 @@ class Simulation:
         self.re_n, self.re_g, self.re_l = (k.radius_density * l0, k.radius_gradient * l0, k.radius_laplacian * l0)
         self.grad_coef = d / self.c_g.n0
         self.lap_model = LAPLACIAN_MODELS[case.laplacian.model]
-        if self.lap_model == LAP_STANDARD:
-            self.lap_coef = 2 * d / (self.c_l.n0 * self.c_l.lambda0 * l0 * l0)  # eq 8
-        else:  # eq 17 with the lattice normalisation (docs/method.md, "Laplacian")
-            self.lap_coef = 2 * d / (self.c_l.inv_r_sum * l0 * l0)
+        self.lap_coef = laplacian_coefficient(self.lap_model, self.c_l, d, l0)  # eq 8 / 17 (docs/method.md)
         self.grad_model = GRADIENT_MODELS[case.gradient.model]
         rho = case.fluid.density
         self.pressure_model = make_pressure_model(case.pressure, self.c_n.n0, rho, case.fluid.sound_speed)
