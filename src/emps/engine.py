@@ -47,7 +47,7 @@ from numba import njit, prange
 from .celllists import CellGrid, bin_static, build_lists, permute_columns, permute_vector, sort_fluid
 from .kernel import lattice_offsets
 from .operators import GRAD_SUM, LAP_STANDARD
-from .pairs import offset
+from .pairs import carried_sums, offset
 from .particles import OUT
 from .pressure import pressure_of
 from .walls.terms import WI_W, collision_term, constrain_term, density_term, gradient_term, laplacian_term
@@ -207,29 +207,8 @@ def _grad_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
 
 
 @njit(inline="always", **KW)
-def _carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
-    """(sum_j w, sum_j w (P_j - rho g . (x_j - x_i))) over the list entries a..b within re,
-    distances floored at ``floor``: the kernel average of pressures carried to x_i."""
-    x0, x1 = X[0, i], X[1, i]
-    x2 = X[2, i] if D > 2 else 0.0
-    sw = 0.0
-    sp = 0.0
-    for q in range(a, b):
-        j = nbr[q]
-        d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
-        h = g0 * d0 + g1 * d1
-        if D > 2:
-            h += g2 * d2
-        w = re / max(math.sqrt(r2), floor) - 1.0
-        w = w if r2 < re2 else 0.0
-        sw += w
-        sp += w * (P[j] - rho * h)
-    return sw, sp
-
-
-@njit(inline="always", **KW)
 def _wall_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
-    sw, sp = _carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor)
+    sw, sp = carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor)
     v = sp / sw if sw > 0.0 else 0.0
     return v if v > 0.0 else 0.0
 
@@ -237,7 +216,7 @@ def _wall_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
 @njit(inline="always", **KW)
 def _smooth_row(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor, alpha):
     """Blend of P_i with the kernel average of the carriers around i (``operators.smooth_pressure``)."""
-    sw, sp = _carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor)
+    sw, sp = carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor)
     if sw > 0.0:
         v = sp / sw
         return (1.0 - alpha) * P[i] + alpha * (v if v > 0.0 else 0.0)

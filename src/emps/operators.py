@@ -178,17 +178,27 @@ def collision(x, u, kind, nbr_off, nbr, dist, restitution, n_rows, u_out):
                     u_out[i, k] -= (1.0 + restitution) * share * vn * (x[j, k] - x[i, k]) / r
 
 
+FROM_FLUID, FROM_WALL, FROM_CARRIERS = 0, 1, 2  # whose pressures ``carried_sums`` averages
+
+
 @njit(inline="always", cache=True)
-def carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, fluid_only):
-    """(sum_j w_ij, sum_j w_ij (P_j - rho g . (x_j - x_i))) over the fluid neighbours of i (or all
-    pressure carriers) within ``re``, distances floored at ``floor`` (m)."""
+def carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, source):
+    """(sum_j w_ij, sum_j w_ij (P_j - rho g . (x_j - x_i))) over the neighbours j of i within
+    ``re`` that are fluid, wall, or either (``source``: ``FROM_FLUID``, ``FROM_WALL``,
+    ``FROM_CARRIERS``), distances floored at ``floor`` (m)."""
     d = x.shape[1]
     re2 = re * re
     sw = 0.0
     sp = 0.0
     for q in range(nbr_off[i], nbr_off[i + 1]):
         j = nbr[q]
-        if (kind[j] != FLUID) if fluid_only else (not carries_pressure(kind[j])):
+        if source == FROM_FLUID:
+            if kind[j] != FLUID:
+                continue
+        elif source == FROM_WALL:
+            if kind[j] != WALL:
+                continue
+        elif not carries_pressure(kind[j]):
             continue
         r2 = dist2(x, i, j)
         if r2 >= re2:
@@ -210,7 +220,7 @@ def wall_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, first, last):
     neighbourhoods"), with the hydrostatic correction; distances floored at ``floor`` (m);
     0 when no fluid is near, and never negative."""
     for i in prange(first, last):
-        sw, sp = carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, True)
+        sw, sp = carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, FROM_FLUID)
         v = sp / sw if sw > 0.0 else 0.0
         p[i] = v if v > 0.0 else 0.0
 
@@ -227,7 +237,7 @@ def smooth_pressure(x, kind, p, nbr_off, nbr, re, rho, g, floor, nf, alpha, buf)
         if kind[i] != FLUID:
             buf[i] = p[i]
             continue
-        sw, sp = carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, False)
+        sw, sp = carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, FROM_CARRIERS)
         if sw > 0.0:
             v = sp / sw
             buf[i] = (1.0 - alpha) * p[i] + alpha * (v if v > 0.0 else 0.0)

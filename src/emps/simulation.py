@@ -18,8 +18,8 @@ from .config import Case
 from .engine import J_CLAMPED, J_NACT, LEFT_DOMAIN, UNSTABLE, Engine
 from .geometry import domain_bounds, fluid_particles
 from .kernel import LatticeConstants
-from .neighbours import NeighbourList, build_verlet, max_displacement
-from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS, LAP_STANDARD, laplacian_coefficient
+from .neighbours import NeighbourList, max_displacement
+from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian_coefficient
 from .particles import FLUID, Particles
 from .pressure import make_pressure_model
 from .probes import ProbeSet

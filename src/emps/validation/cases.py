@@ -69,6 +69,15 @@ def metric(value, unit: str, definition: str, reference=None, error=None, bound=
     return m
 
 
+def averaged_peak_metric(sim, ref, window: float, width: float, unit: str, what: str) -> dict:
+    """The metric of an impact's peak at a time resolution ``width`` (``metrics.averaged_peak``):
+    ``sim`` and ``ref`` are (t, p, impact time), both records averaged alike; information only."""
+    return metric(M.averaged_peak(*sim, window, width), unit,
+                  f"{what}, both records averaged alike (the peak at the time resolution at which the weakly "
+                  "compressible model's impact load is repeatable; information only)",
+                  reference=M.averaged_peak(*ref, window, width), relative=True)
+
+
 def _f(v):
     v = float(v)
     return v if math.isfinite(v) else None  # JSON has no NaN
@@ -267,13 +276,10 @@ class Lobovsky(Validator):
                 es["peak"], "p/(rho g H)", f"{where}: largest p/(rho g H) within {IMPACT_WINDOW} of t sqrt(g/H) after "
                 "the impact time; simulation sampled at output.probe_interval, experiment at 20 kHz (one realisation)",
                 reference=ee["peak"], relative=True, bound=P1_PEAK_BOUND if name == "P1" else None)
-            w = PEAK_AVERAGE_S * s  # in t sqrt(g/H)
-            m[f"{name}_first_peak_10ms"] = metric(
-                M.averaged_peak(ts, ps, es["impact_time"], IMPACT_WINDOW, w), "p/(rho g H)",
-                f"{where}: largest {1000 * PEAK_AVERAGE_S:g} ms running mean of p/(rho g H) centred within "
-                f"{IMPACT_WINDOW} of t sqrt(g/H) after the impact time, both records averaged alike (the peak at the "
-                "time resolution at which the weakly compressible model's impact load is repeatable; information only)",
-                reference=M.averaged_peak(te, pe, ee["impact_time"], IMPACT_WINDOW, w), relative=True)
+            m[f"{name}_first_peak_10ms"] = averaged_peak_metric(
+                (ts, ps, es["impact_time"]), (te, pe, ee["impact_time"]), IMPACT_WINDOW, PEAK_AVERAGE_S * s,
+                "p/(rho g H)", f"{where}: largest {1000 * PEAK_AVERAGE_S:g} ms running mean of p/(rho g H) centred "
+                f"within {IMPACT_WINDOW} of t sqrt(g/H) after the impact time")
             js, je = self._impulse(ts, ps, es["impact_time"]), self._impulse(te, pe, ee["impact_time"])
             m[f"{name}_impulse"] = metric(js, "p/(rho g H) x t sqrt(g/H)", f"{where}: integral of p/(rho g H) over "
                                           f"t sqrt(g/H) from the impact time to {IMPACT_WINDOW} after it (trapezoids; "

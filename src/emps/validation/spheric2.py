@@ -25,14 +25,13 @@ import numpy as np
 
 from ..analysis import load_reference
 from . import metrics as M
-from .cases import Validator, _plt, _save, metric
+from .cases import PEAK_AVERAGE_S, Validator, _plt, _save, averaged_peak_metric, metric
 
 DATA = "spheric_test2_marin_dambreak_obstacle_exp.csv"
 PRESSURES = tuple(f"P{k}" for k in range(1, 9))
 LEVELS = ("H1", "H2", "H3", "H4")
 IMPACT_THRESHOLD_PA = 500.0
 PEAK_WINDOW_S = 0.1
-PEAK_AVERAGE_S = 0.010  # the running mean of the averaged peaks (docs/validation.md, "Impact peaks")
 T_MAX = 6.0
 P1_IMPACT_BOUND_S = 0.05
 P1_PEAK_BOUND = 0.40
@@ -90,12 +89,10 @@ class SphericTest2(Validator):
                 es["peak"], "Pa", f"{where}: largest p within {PEAK_WINDOW_S:g} s after the impact time; simulation "
                 "sampled at output.probe_interval, experiment at about 1 kHz", reference=ee["peak"], relative=True,
                 bound=P1_PEAK_BOUND if name == "P1" else None)
-            m[f"{name}_peak_10ms"] = metric(
-                M.averaged_peak(t, rd.probes[name], es["impact_time"], PEAK_WINDOW_S, PEAK_AVERAGE_S), "Pa",
-                f"{where}: largest {1000 * PEAK_AVERAGE_S:g} ms running mean of p centred within {PEAK_WINDOW_S:g} s "
-                "after the impact time, both records averaged alike (the peak at the time resolution at which the "
-                "weakly compressible model's impact load is repeatable; information only)",
-                reference=M.averaged_peak(te, ex[name], ee["impact_time"], PEAK_WINDOW_S, PEAK_AVERAGE_S), relative=True)
+            m[f"{name}_peak_10ms"] = averaged_peak_metric(
+                (t, rd.probes[name], es["impact_time"]), (te, ex[name], ee["impact_time"]), PEAK_WINDOW_S,
+                PEAK_AVERAGE_S, "Pa", f"{where}: largest {1000 * PEAK_AVERAGE_S:g} ms running mean of p centred within "
+                f"{PEAK_WINDOW_S:g} s after the impact time")
             m[f"{name}_peak_time"] = metric(es["peak_time"], "s", f"{where}: time of the peak", reference=ee["peak_time"])
             m[f"{name}_impulse"] = metric(
                 _impulse(t, rd.probes[name], es["impact_time"]), "Pa s", f"{where}: integral of p over the "

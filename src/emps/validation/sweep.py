@@ -238,6 +238,8 @@ def sweep(case: str | Path, params: list[str] | list[tuple[str, list]], override
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as e:
+        if client is not None:
+            client.close()
         raise CaseError(f"--out '{root}': cannot create the folder: {e.strerror}") from None
 
     rows: dict[str, dict] = {}

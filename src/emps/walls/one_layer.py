@@ -46,8 +46,8 @@ import numpy as np
 from numba import njit, prange
 
 from ..geometry import cells
-from ..kernel import weight
-from ..particles import FLUID, WALL
+from ..operators import FROM_WALL, carried_sums
+from ..particles import FLUID
 from .geometry import WallGeometry, element_distance, plane_distance
 from .lattice import (COMP_DENSITY, COMP_G, COMP_LAPLACIAN, LAP_HIGHER, LAP_STANDARD, box_sums, default_nodes_per_l0,
                       n_components, orthant_table)
@@ -155,7 +155,6 @@ def wall_laplacian_kernel(x, u, kind, nf, boxes, dens_only, table, tab, planes, 
 def wall_density_kernel(x, kind, nf, boxes, dens_only, table, tab, planes, edges, counts, prm, poly_exp, poly_coef,
                         vals, near, n_star):
     """Eq 19-21: ``n*_i += Z_n(x_i)``; keeps every sum at x* in ``vals`` for the gradient."""
-    d = x.shape[1]
     for i in prange(nf):
         if kind[i] != FLUID:
             continue
@@ -213,22 +212,7 @@ def add_wall_gradient_kernel(x, kind, p, pmin, nbr_off, nbr, g, grad_model, nf, 
     for i in prange(nf):
         if kind[i] != FLUID or near[i] == 0:
             continue
-        sw = 0.0
-        sp = 0.0
-        for q in range(nbr_off[i], nbr_off[i + 1]):
-            j = nbr[q]
-            if kind[j] != WALL:
-                continue
-            r2 = 0.0
-            h = 0.0
-            for k in range(d):
-                dx = x[j, k] - x[i, k]
-                r2 += dx * dx
-                h -= g[k] * dx
-            if r2 < re2:
-                w = weight(max(math.sqrt(r2), floor), re)
-                sw += w
-                sp += w * (p[j] + rho * h)
+        sw, sp = carried_sums(x, kind, p, nbr_off, nbr, i, re, rho, g, floor, FROM_WALL)
         p_wall = sp / sw if sw > 0.0 else p[i]
         if grad_model == 0:
             a = p[i]

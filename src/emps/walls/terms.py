@@ -60,7 +60,7 @@ import math
 
 from numba import njit
 
-from ..pairs import offset
+from ..pairs import carried_sums
 
 WALL_TERMS = {"particles": 0, "one-layer": 1}
 ONE_LAYER = 1
@@ -349,18 +349,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
         floor = _prm(wf, wi, E_FLOOR)
         g0, g1, g2 = _prm(wf, wi, E_G0), _prm(wf, wi, E_G1), _prm(wf, wi, E_G2)
         # P~_i: the first-layer wall particles' pressures carried hydrostatically to x_i
-        sw = 0.0
-        sp = 0.0
-        for q in range(qa, qb):
-            j = nbr[q]
-            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
-            h = -(g0 * d0 + g1 * d1)
-            if D > 2:
-                h -= g2 * d2
-            if r2 < re2:
-                w = re / max(math.sqrt(r2), floor) - 1.0
-                sw += w
-                sp += w * (P[j] + rho * h)
+        sw, sp = carried_sums(D, i, X, P, nbr, qa, qb, re, re2, rho, g0, g1, g2, floor)
         p_wall = sp / sw if sw > 0.0 else P[i]
         if grad_model == 0:
             a = P[i]
