@@ -243,3 +243,30 @@ def test_pressure_probe_with_a_normal_sees_only_its_side_of_the_face():
     wet = P(below + [[0.0, 0.02]], kinds + [FLUID], loads + [500.0])
     assert top.sample(wet) == pytest.approx(500.0 + rho * 9.81 * 0.02, rel=1e-12)
     assert PressureProbe("P5", [0.0, 0.0], 0.035, l0, rho, g).sample(wet) > 10e3
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_main_body_equals_connected_components_of_all_close_pairs(d):
+    """The compiled cluster search (a union-find over cells) against the definition computed the
+    slow way: every pair closer than the link from a k-d tree, scipy's connected components, the
+    largest one (ties: the lower first index). Random clouds from sparse (many clusters and
+    ties) to dense (one body), and degenerate sizes; the masks must be equal."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    from emps.probes import main_body
+
+    def reference(x, link):
+        pairs = cKDTree(x).query_pairs(link, output_type="ndarray")
+        g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(x), len(x)))
+        labels = connected_components(g, directed=False)[1]
+        return labels == np.bincount(labels).argmax()
+
+    rng = np.random.default_rng(d)
+    for n in (1, 2, 40, 400, 3000):
+        for link in (0.02, 0.06, 0.15):
+            x = rng.uniform(0.0, 1.0, (n, d)) * np.array([2.0, 1.0, 0.5][:d]) - 0.3
+            assert np.array_equal(main_body(x, link), reference(x, link)), (n, link)
+    x = np.zeros((5, d))  # points on top of each other: one cluster
+    assert main_body(x, 0.01).all()

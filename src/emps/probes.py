@@ -28,12 +28,15 @@ it). 0 when no particle of the main body is in the band (dry).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
+from numba import njit
 
 from .particles import FLUID, WALL
+
+# The probes are sampled from Python between calls of the compiled driver, up to 5000 times per
+# simulated second (the Lobovsky case), so their sums and the cluster search are compiled too.
 
 
 class PressureProbe:
@@ -46,43 +49,162 @@ class PressureProbe:
         self.rho = rho
         self.g = np.asarray(g, dtype=np.float64)
 
-    def sample(self, particles, tree=None, carriers=None) -> float:
-        x = particles.x
-        idx = carriers[tree.query_ball_point(self.point, self.radius)] if tree is not None else None
-        if idx is None:
-            m = (particles.kind == FLUID) | (particles.kind == WALL)
-            idx = np.nonzero(m)[0]
-        if len(idx) == 0:
-            return 0.0
-        ids = getattr(particles, "ids", None)  # (frames read back from VTU files are in that order already)
-        if ids is not None:
-            idx = idx[np.argsort(ids[idx], kind="stable")]  # sum in the original order
-        dx = x[idx] - self.point
-        r = np.sqrt((dx**2).sum(axis=1))
-        keep = r < self.radius
-        if self.normal is not None:
-            keep &= (particles.kind[idx] == FLUID) & (dx @ self.normal > 0.0)
-        if not keep.any():
-            return 0.0
-        idx, dx, r = idx[keep], dx[keep], np.maximum(r[keep], self.floor)
-        w = self.radius / r - 1.0
-        p = particles.pressure[idx] - self.rho * (dx @ self.g)
-        return max(0.0, float((w * p).sum() / w.sum()))
+    def sample(self, particles, xt=None, order=None) -> float:
+        """The probe's reading; ``xt`` (positions ``[d, n]``) and ``order`` (slots in the original
+        particle order, over which the sums run) are computed here unless given."""
+        if xt is None:
+            xt, order = _layout(particles)
+        normal = self.normal if self.normal is not None else np.zeros(len(self.point))
+        return _pressure_probe(xt, particles.kind, particles.pressure, order, self.point, normal,
+                               self.normal is not None, self.radius, self.floor, self.rho, self.g)
+
+
+def _layout(particles):
+    """(positions ``[d, n]`` C-contiguous, slots in the original order) of a ``Particles`` or of a
+    frame read back from a VTU file (which is in that order already)."""
+    xt = np.ascontiguousarray(particles.x.T)  # (for Particles, x.T is its own xt: no copy)
+    if hasattr(particles, "slots_in_input_order"):
+        return xt, particles.slots_in_input_order()
+    return xt, np.arange(xt.shape[1])
+
+
+@njit(cache=True)
+def _pressure_probe(xt, kind, pressure, order, point, normal, use_normal, radius, floor, rho, g):
+    """p(X) of the module docstring: sums over the carriers in ``order``; 0 when none is in range."""
+    d = xt.shape[0]
+    sw = 0.0
+    sp = 0.0
+    for s in range(order.shape[0]):
+        j = order[s]
+        k = kind[j]
+        if not (k == FLUID or (k == WALL and not use_normal)):
+            continue
+        r2 = 0.0
+        side = 0.0
+        h = 0.0
+        for a in range(d):
+            dx = xt[a, j] - point[a]
+            r2 += dx * dx
+            side += dx * normal[a]
+            h += dx * g[a]
+        if not r2 < radius * radius or (use_normal and not side > 0.0):  # (NaN positions fail too)
+            continue
+        w = radius / max(math.sqrt(r2), floor) - 1.0
+        sw += w
+        sp += w * (pressure[j] - rho * h)
+    if sw == 0.0:
+        return 0.0
+    return max(0.0, sp / sw)
 
 
 def main_body(xf: np.ndarray, link: float) -> np.ndarray:
     """Mask of the largest cluster of the points ``xf`` ``[n, d]``, two points being linked when
-    closer than ``link``."""
-    n = len(xf)
-    pairs = cKDTree(xf).query_pairs(link, output_type="ndarray")
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, labels = connected_components(g, directed=False)
-    return labels == np.bincount(labels).argmax()
+    closer than ``link``; of two clusters of the same size, the one holding the lower index."""
+    return _main_body(np.ascontiguousarray(xf, dtype=np.float64), float(link))
+
+
+@njit(inline="always", cache=True)
+def _root(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]  # path halving
+        i = parent[i]
+    return i
+
+
+@njit(cache=True)
+def _main_body(xf, link):
+    """Union-find over a grid of cells of size ``link``: each point is joined to the points of
+    its own cell and the 3^d - 1 cells around that are closer than ``link`` (each pair tested
+    once); a cluster's root is its lowest index (the larger root is always attached to the
+    smaller), so the result does not depend on the order in which pairs are joined."""
+    n, d = xf.shape
+    mask = np.zeros(n, np.bool_)
+    if n == 0:
+        return mask
+    lo = np.empty(d)
+    dims = np.empty(d, np.int64)
+    for a in range(d):
+        lo[a] = xf[:, a].min()
+        dims[a] = int((xf[:, a].max() - lo[a]) / link) + 1
+    n_cells = 1
+    for a in range(d):
+        n_cells *= dims[a]
+    cell = np.empty(n, np.int64)
+    start = np.zeros(n_cells + 1, np.int64)
+    for i in range(n):
+        c = 0
+        for a in range(d - 1, -1, -1):
+            c = c * dims[a] + min(int((xf[i, a] - lo[a]) / link), dims[a] - 1)
+        cell[i] = c
+        start[c + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    items = np.empty(n, np.int64)
+    for i in range(n):
+        items[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    parent = np.arange(n)
+    link2 = link * link
+    ci = np.empty(d, np.int64)
+    for c in range(n_cells):  # each pair of points once: own cell, then the forward half of the stencil
+        if start[c] == start[c + 1]:
+            continue
+        rest = c
+        for a in range(d):
+            ci[a] = rest % dims[a]
+            rest //= dims[a]
+        for k in range(3**d):
+            # offset (o_0, .., o_d-1) in {-1, 0, 1}^d; its linear index k - (3^d - 1)/2 > 0 is the forward half
+            if k < (3**d - 1) // 2:
+                continue
+            c2 = 0
+            stride = 1
+            kk = k
+            inside = True
+            for a in range(d):
+                b = ci[a] + kk % 3 - 1
+                kk //= 3
+                inside &= (b >= 0) & (b < dims[a])
+                c2 += b * stride
+                stride *= dims[a]
+            if not inside:
+                continue
+            for q in range(start[c], start[c + 1]):
+                i = items[q]
+                for q2 in range(q + 1 if c2 == c else start[c2], start[c2 + 1]):
+                    j = items[q2]
+                    r2 = 0.0
+                    for a in range(d):
+                        r2 += (xf[j, a] - xf[i, a]) ** 2
+                    if r2 < link2:
+                        ri = _root(parent, i)
+                        rj = _root(parent, j)
+                        if ri < rj:
+                            parent[rj] = ri
+                        elif rj < ri:
+                            parent[ri] = rj
+    size = np.zeros(n, np.int64)
+    for i in range(n):
+        size[_root(parent, i)] += 1
+    best = 0
+    for i in range(n):  # roots in increasing order: the first largest wins
+        if size[i] > size[best]:
+            best = i
+    for i in range(n):
+        mask[i] = _root(parent, i) == best
+    return mask
 
 
 def _fluid(particles) -> np.ndarray:
     xf = particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
     return xf[np.isfinite(xf).all(axis=1)]  # a run that blew up still gets its last probe row
+
+
+def _body(particles, link) -> np.ndarray:
+    """Positions ``[m, d]`` of the main fluid body (empty without fluid)."""
+    xf = _fluid(particles)
+    return xf[main_body(xf, link)] if len(xf) else xf
 
 
 class FrontProbe:
@@ -91,13 +213,10 @@ class FrontProbe:
         self.link = 1.5 * l0
         self.axis = axis
 
-    def sample(self, particles, tree=None, carriers=None, main=None) -> float:
-        xf = _fluid(particles)
-        if len(xf) == 0:
-            return float("nan")
-        if main is None:
-            main = main_body(xf, self.link)
-        return float(xf[main, self.axis].max())
+    def sample(self, particles, body=None) -> float:
+        """The front; ``body`` (the main body's positions) is found here unless given."""
+        body = _body(particles, self.link) if body is None else body
+        return float(body[:, self.axis].max()) if len(body) else float("nan")
 
 
 class LevelProbe:
@@ -108,13 +227,10 @@ class LevelProbe:
         self.link = 1.5 * l0  # as the front probe's
         self.band = 0.75 * l0
 
-    def sample(self, particles, tree=None, carriers=None, main=None) -> float:
-        xf = _fluid(particles)
-        if len(xf) == 0:
-            return 0.0
-        if main is None:
-            main = main_body(xf, self.link)
-        return water_level(xf[main], self.point, self.l0, self.band)
+    def sample(self, particles, body=None) -> float:
+        """The level; ``body`` (the main body's positions) is found here unless given."""
+        body = _body(particles, self.link) if body is None else body
+        return water_level(body, self.point, self.l0, self.band)
 
 
 def water_level(xf: np.ndarray, point: np.ndarray, l0: float, band: float) -> float:
@@ -142,14 +258,8 @@ class ProbeSet:
         self.names = [p.name for p in self.probes]
 
     def sample(self, particles) -> list[float]:
-        carriers = np.nonzero(((particles.kind == FLUID) | (particles.kind == WALL))
-                              & np.isfinite(particles.x).all(axis=1))[0]
-        tree = cKDTree(particles.x[carriers]) if any(isinstance(p, PressureProbe) for p in self.probes) else None
-        main = None  # the main fluid body, found once for all front and level probes
-        shaped = [p for p in self.probes if isinstance(p, FrontProbe | LevelProbe)]
-        if shaped:
-            xf = _fluid(particles)
-            if len(xf):
-                main = main_body(xf, shaped[0].link)
-        return [p.sample(particles, tree, carriers) if isinstance(p, PressureProbe) else p.sample(particles, main=main)
+        xt, order = _layout(particles)
+        shaped = [p for p in self.probes if not isinstance(p, PressureProbe)]
+        body = _body(particles, shaped[0].link) if shaped else None  # found once for all front and level probes
+        return [p.sample(particles, xt, order) if isinstance(p, PressureProbe) else p.sample(particles, body)
                 for p in self.probes]

@@ -2,7 +2,10 @@
 
 ``SnapshotWriter`` keeps one figure for a whole run and only updates the particles, the colours
 and the title from one picture to the next (building a matplotlib figure, its colour bar and its
-layout costs more than drawing it). matplotlib is imported on the first picture only.
+layout costs more than drawing it). The parts that do not change (axes, ticks, colour bar, walls)
+are rendered once into a background image; each picture restores it and draws only the fluid and
+the title on top ("blitting"), then encodes the PNG. A new full render is made only when the view
+changes (a splash above the walls moves the limits). matplotlib is imported on the first picture only.
 """
 
 from __future__ import annotations
@@ -66,6 +69,7 @@ class SnapshotWriter:
         self.t_text = ax.set_title(" ")
         fig.tight_layout()
         self.fig, self.ax, self.plt, self.walls_xy = fig, ax, plt, x[walls][:, [ah, av]]
+        self.background, self.view = None, None
 
     @staticmethod
     def _size(span) -> tuple[float, float]:
@@ -91,19 +95,42 @@ class SnapshotWriter:
         self.sc.set_offsets(xy)
         self.sc.set_array(particles.pressure[fluid])
         ax = self.ax
-        ax.ignore_existing_data_limits = True
+        # the view only grows (the walls, and every splash so far): pictures of one run share one
+        # frame, and the background is rendered again only when a splash leaves the view
+        ax.ignore_existing_data_limits = self.view is None
         ax.update_datalim(self.walls_xy)
         if len(xy):
-            ax.update_datalim(xy)
+            ax.update_datalim(xy[np.isfinite(xy).all(axis=1)])
         ax.autoscale_view()
-        size = self._size(np.ptp(np.concatenate([self.walls_xy, xy]), axis=0))
+        size = self._size((ax.dataLim.width, ax.dataLim.height))
         if size != tuple(self.fig.get_size_inches()):  # a splash above the walls: lay out again
             self.fig.set_size_inches(size)
             self.fig.tight_layout()
         self.t_text.set_text(f"{self.title}  t = {t:.3f} s".strip())
+        atomic_write(path, self._render())  # a picture is complete or absent
+
+    def _render(self) -> bytes:
+        """The PNG of the figure as it stands: the background (everything but the fluid and the
+        title) is rendered again only when the view (limits, size) has changed."""
+        from PIL import Image
+
+        fig, ax, canvas = self.fig, self.ax, self.fig.canvas
+        view = (tuple(ax.get_xlim()), tuple(ax.get_ylim()), tuple(fig.get_size_inches()))
+        if view != self.view:
+            title = self.t_text.get_text()
+            self.sc.set_visible(False)
+            self.t_text.set_text("")  # (an invisible title would be laid out elsewhere: emptied instead)
+            canvas.draw()
+            self.background = canvas.copy_from_bbox(fig.bbox)
+            self.sc.set_visible(True)
+            self.t_text.set_text(title)
+            self.view = view
+        canvas.restore_region(self.background)
+        ax.draw_artist(self.sc)
+        ax.draw_artist(self.t_text)
         buf = io.BytesIO()
-        self.fig.savefig(buf, format="png")
-        atomic_write(path, buf.getvalue())  # a picture is complete or absent
+        Image.fromarray(np.asarray(canvas.buffer_rgba())).save(buf, format="png", compress_level=1)
+        return buf.getvalue()
 
     def close(self) -> None:
         if self.fig is not None:
