@@ -49,14 +49,21 @@ class PressureProbe:
         self.rho = rho
         self.g = np.asarray(g, dtype=np.float64)
 
-    def sample(self, particles, xt=None, order=None) -> float:
-        """The probe's reading; ``xt`` (positions ``[d, n]``) and ``order`` (slots in the original
-        particle order, over which the sums run) are computed here unless given."""
-        if xt is None:
-            xt, order = _layout(particles)
-        normal = self.normal if self.normal is not None else np.zeros(len(self.point))
-        return _pressure_probe(xt, particles.kind, particles.pressure, order, self.point, normal,
-                               self.normal is not None, self.radius, self.floor, self.rho, self.g)
+    def sample(self, particles) -> float:
+        return float(pressure_readings([self], particles)[0])
+
+
+def pressure_readings(probes, particles) -> np.ndarray:
+    """The readings of several ``PressureProbe`` of one radius, floor, density and gravity, in one
+    pass over the particles (in the original particle order, over which the sums run)."""
+    xt, order = _layout(particles)
+    d = xt.shape[0]
+    points = np.array([p.point for p in probes], dtype=np.float64).reshape(-1, d)
+    normals = np.array([p.normal if p.normal is not None else np.zeros(d) for p in probes]).reshape(-1, d)
+    use = np.array([p.normal is not None for p in probes], dtype=np.bool_)
+    p0 = probes[0]
+    return _pressure_probes(xt, particles.kind, particles.pressure, order, points, normals, use,
+                            p0.radius, p0.floor, p0.rho, p0.g)
 
 
 def _layout(particles):
@@ -69,32 +76,40 @@ def _layout(particles):
 
 
 @njit(cache=True)
-def _pressure_probe(xt, kind, pressure, order, point, normal, use_normal, radius, floor, rho, g):
-    """p(X) of the module docstring: sums over the carriers in ``order``; 0 when none is in range."""
+def _pressure_probes(xt, kind, pressure, order, points, normals, use_normal, radius, floor, rho, g):
+    """p(X) of the module docstring at each of ``points`` ``[k, d]``: sums over the carriers in
+    ``order``; 0 where none is in range."""
     d = xt.shape[0]
-    sw = 0.0
-    sp = 0.0
+    m = points.shape[0]
+    sw = np.zeros(m)
+    sp = np.zeros(m)
+    r2max = radius * radius
     for s in range(order.shape[0]):
         j = order[s]
         k = kind[j]
-        if not (k == FLUID or (k == WALL and not use_normal)):
+        if k != FLUID and k != WALL:
             continue
-        r2 = 0.0
-        side = 0.0
-        h = 0.0
-        for a in range(d):
-            dx = xt[a, j] - point[a]
-            r2 += dx * dx
-            side += dx * normal[a]
-            h += dx * g[a]
-        if not r2 < radius * radius or (use_normal and not side > 0.0):  # (NaN positions fail too)
-            continue
-        w = radius / max(math.sqrt(r2), floor) - 1.0
-        sw += w
-        sp += w * (pressure[j] - rho * h)
-    if sw == 0.0:
-        return 0.0
-    return max(0.0, sp / sw)
+        for q in range(m):
+            if k == WALL and use_normal[q]:
+                continue
+            r2 = 0.0
+            side = 0.0
+            h = 0.0
+            for a in range(d):
+                dx = xt[a, j] - points[q, a]
+                r2 += dx * dx
+                side += dx * normals[q, a]
+                h += dx * g[a]
+            if not r2 < r2max or (use_normal[q] and not side > 0.0):  # (NaN positions fail too)
+                continue
+            w = radius / max(math.sqrt(r2), floor) - 1.0
+            sw[q] += w
+            sp[q] += w * (pressure[j] - rho * h)
+    out = np.zeros(m)
+    for q in range(m):
+        if sw[q] != 0.0:
+            out[q] = max(0.0, sp[q] / sw[q])
+    return out
 
 
 def main_body(xf: np.ndarray, link: float) -> np.ndarray:
@@ -113,11 +128,12 @@ def _root(parent, i):
 
 @njit(cache=True)
 def _main_body(xf, link):
-    """Union-find over a grid of cells of size ``link``: each point is joined to the points of
-    its own cell and the 3^d - 1 cells around that are closer than ``link`` (each pair tested
-    once); a cluster's root is its lowest index (the larger root is always attached to the
-    smaller), so the result does not depend on the order in which pairs are joined."""
-    n, d = xf.shape
+    """Union-find over a grid of cells of size ``link``: the points are copied in cell order, and
+    each is joined to the points of its own cell and of the 3^d - 1 cells around that are closer
+    than ``link`` (each pair of cells visited once). The largest cluster wins; of two of the same
+    size, the one holding the lower original index: the result does not depend on the order in
+    which pairs are joined."""
+    n, d = xf.shape  # d is 2 or 3
     mask = np.zeros(n, np.bool_)
     if n == 0:
         return mask
@@ -140,24 +156,26 @@ def _main_body(xf, link):
     for c in range(n_cells):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    items = np.empty(n, np.int64)
+    items = np.empty(n, np.int64)  # sorted position -> original index
     for i in range(n):
         items[fill[cell[i]]] = i
         fill[cell[i]] += 1
-    parent = np.arange(n)
+    xs = np.empty((d, n))  # positions in cell order, by axis: the pair loops read them in runs
+    for q in range(n):
+        for a in range(d):
+            xs[a, q] = xf[items[q], a]
+    parent = np.arange(n)  # over sorted positions
     link2 = link * link
     ci = np.empty(d, np.int64)
-    for c in range(n_cells):  # each pair of points once: own cell, then the forward half of the stencil
+    half = (3**d - 1) // 2  # stencil entry of the zero offset; those after it are the forward half
+    for c in range(n_cells):
         if start[c] == start[c + 1]:
             continue
         rest = c
         for a in range(d):
             ci[a] = rest % dims[a]
             rest //= dims[a]
-        for k in range(3**d):
-            # offset (o_0, .., o_d-1) in {-1, 0, 1}^d; its linear index k - (3^d - 1)/2 > 0 is the forward half
-            if k < (3**d - 1) // 2:
-                continue
+        for k in range(half, 3**d):
             c2 = 0
             stride = 1
             kk = k
@@ -170,29 +188,32 @@ def _main_body(xf, link):
                 stride *= dims[a]
             if not inside:
                 continue
-            for q in range(start[c], start[c + 1]):
-                i = items[q]
-                for q2 in range(q + 1 if c2 == c else start[c2], start[c2 + 1]):
-                    j = items[q2]
-                    r2 = 0.0
-                    for a in range(d):
-                        r2 += (xf[j, a] - xf[i, a]) ** 2
+            for p in range(start[c], start[c + 1]):
+                x0, x1 = xs[0, p], xs[1, p]
+                x2 = xs[2, p] if d > 2 else 0.0
+                for q in range(p + 1 if c2 == c else start[c2], start[c2 + 1]):
+                    r2 = (xs[0, q] - x0) ** 2 + (xs[1, q] - x1) ** 2
+                    if d > 2:
+                        r2 += (xs[2, q] - x2) ** 2
                     if r2 < link2:
-                        ri = _root(parent, i)
-                        rj = _root(parent, j)
-                        if ri < rj:
-                            parent[rj] = ri
-                        elif rj < ri:
-                            parent[ri] = rj
+                        rp = _root(parent, p)
+                        rq = _root(parent, q)
+                        if rp < rq:
+                            parent[rq] = rp
+                        elif rq < rp:
+                            parent[rp] = rq
     size = np.zeros(n, np.int64)
-    for i in range(n):
-        size[_root(parent, i)] += 1
-    best = 0
-    for i in range(n):  # roots in increasing order: the first largest wins
-        if size[i] > size[best]:
-            best = i
-    for i in range(n):
-        mask[i] = _root(parent, i) == best
+    first = np.full(n, n, np.int64)  # lowest original index of each cluster (by root)
+    for p in range(n):
+        r = _root(parent, p)
+        size[r] += 1
+        first[r] = min(first[r], items[p])
+    best = -1
+    for r in range(n):
+        if size[r] > 0 and (best < 0 or size[r] > size[best] or (size[r] == size[best] and first[r] < first[best])):
+            best = r
+    for p in range(n):
+        mask[items[p]] = _root(parent, p) == best
     return mask
 
 
@@ -258,8 +279,9 @@ class ProbeSet:
         self.names = [p.name for p in self.probes]
 
     def sample(self, particles) -> list[float]:
-        xt, order = _layout(particles)
+        pressure = [p for p in self.probes if isinstance(p, PressureProbe)]
         shaped = [p for p in self.probes if not isinstance(p, PressureProbe)]
+        readings = iter(pressure_readings(pressure, particles) if pressure else [])  # one pass for all
         body = _body(particles, shaped[0].link) if shaped else None  # found once for all front and level probes
-        return [p.sample(particles, xt, order) if isinstance(p, PressureProbe) else p.sample(particles, body)
+        return [float(next(readings)) if isinstance(p, PressureProbe) else p.sample(particles, body)
                 for p in self.probes]
