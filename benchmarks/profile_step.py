@@ -74,8 +74,6 @@ def main(argv=None):
     }
     if a.without_wall_terms:
         ip[E.I_WALL] = 0
-    xt, ut = p.xt.copy(), p.ut.copy()
-    ids, kind = p.ids.copy(), p.kind.copy()
     res = {k: best(f, reps) for k, f in timings.items()}
     res["list rebuild (sort + lists)"] = best(lambda: eng.rebuild(), max(3, reps // 10))
     step_reps = max(20, reps // 4)

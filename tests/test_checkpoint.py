@@ -198,7 +198,7 @@ def test_nan_stops_the_run_naming_step_particle_and_neighbourhood(tmp_path, monk
     slot = [40]
 
     def step_with_nan(dt):  # particle 40 gets a NaN velocity at step 30
-        umax = step(dt)
+        step(dt)
         if sim.steps == 30:
             slot[0] = sim.particles.slots_in_input_order()[40]  # the engine re-sorts the fluid
             sim.particles.u[slot[0], 0] = np.nan

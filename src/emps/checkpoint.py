@@ -234,7 +234,7 @@ def resume_case(ck: Checkpoint, case=None, overrides=None) -> Case:
 def restore(sim, ck: Checkpoint) -> LoopState:
     """Put the state of ``ck`` into ``sim`` (built from the same case); returns the loop state."""
     m, a = ck.meta, ck.arrays
-    p, nl = sim.particles, sim.neighbours
+    p = sim.particles
     if m["n_total"] != p.n_total or m["n_fluid"] != p.n_fluid or m["dim"] != p.dim or a["x"].shape != p.x.shape:
         raise CaseError(f"--resume: checkpoint {ck.path} holds {m['n_total']} particles ({m['n_fluid']} fluid, "
                         f"{m['dim']}D), the case makes {p.n_total} ({p.n_fluid} fluid, {p.dim}D)")
