@@ -33,6 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .celllists import bin_static
 from .particles import FLUID, WALL
 
 # The probes are sampled from Python between calls of the compiled driver, up to 5000 times per
@@ -53,17 +54,23 @@ class PressureProbe:
         return float(pressure_readings([self], particles)[0])
 
 
-def pressure_readings(probes, particles) -> np.ndarray:
+def pressure_readings(probes, particles, arrays=None) -> np.ndarray:
     """The readings of several ``PressureProbe`` of one radius, floor, density and gravity, in one
-    pass over the particles (in the original particle order, over which the sums run)."""
+    pass over the particles (in the original particle order, over which the sums run);
+    ``arrays``: their ``_probe_arrays``, made here unless given."""
     xt, order = _layout(particles)
-    d = xt.shape[0]
-    points = np.array([p.point for p in probes], dtype=np.float64).reshape(-1, d)
-    normals = np.array([p.normal if p.normal is not None else np.zeros(d) for p in probes]).reshape(-1, d)
-    use = np.array([p.normal is not None for p in probes], dtype=np.bool_)
+    points, normals, use = _probe_arrays(probes) if arrays is None else arrays
     p0 = probes[0]
     return _pressure_probes(xt, particles.kind, particles.pressure, order, points, normals, use,
                             p0.radius, p0.floor, p0.rho, p0.g)
+
+
+def _probe_arrays(probes):
+    """(points ``[k, d]``, normals ``[k, d]`` (0 where none), has-a-normal ``[k]``)."""
+    d = len(probes[0].point)
+    points = np.array([p.point for p in probes], dtype=np.float64).reshape(-1, d)
+    normals = np.array([p.normal if p.normal is not None else np.zeros(d) for p in probes]).reshape(-1, d)
+    return points, normals, np.array([p.normal is not None for p in probes], dtype=np.bool_)
 
 
 def _layout(particles):
@@ -137,33 +144,20 @@ def _main_body(xf, link):
     mask = np.zeros(n, np.bool_)
     if n == 0:
         return mask
+    xt = np.ascontiguousarray(xf.T)
     lo = np.empty(d)
     dims = np.empty(d, np.int64)
     for a in range(d):
-        lo[a] = xf[:, a].min()
-        dims[a] = int((xf[:, a].max() - lo[a]) / link) + 1
+        lo[a] = xt[a].min()
+        dims[a] = int((xt[a].max() - lo[a]) / link) + 1
     n_cells = 1
     for a in range(d):
         n_cells *= dims[a]
-    cell = np.empty(n, np.int64)
-    start = np.zeros(n_cells + 1, np.int64)
-    for i in range(n):
-        c = 0
-        for a in range(d - 1, -1, -1):
-            c = c * dims[a] + min(int((xf[i, a] - lo[a]) / link), dims[a] - 1)
-        cell[i] = c
-        start[c + 1] += 1
-    for c in range(n_cells):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    items = np.empty(n, np.int64)  # sorted position -> original index
-    for i in range(n):
-        items[fill[cell[i]]] = i
-        fill[cell[i]] += 1
+    start, items = bin_static(xt, 0, n, lo, 1.0 / link, dims)  # items: sorted position -> original index
     xs = np.empty((d, n))  # positions in cell order, by axis: the pair loops read them in runs
     for q in range(n):
         for a in range(d):
-            xs[a, q] = xf[items[q], a]
+            xs[a, q] = xt[a, items[q]]
     parent = np.arange(n)  # over sorted positions
     link2 = link * link
     ci = np.empty(d, np.int64)
@@ -277,11 +271,13 @@ class ProbeSet:
             else:
                 self.probes.append(FrontProbe(p.name, l0))
         self.names = [p.name for p in self.probes]
+        self.pressure = [p for p in self.probes if isinstance(p, PressureProbe)]
+        self.shaped = [p for p in self.probes if not isinstance(p, PressureProbe)]
+        self._arrays = _probe_arrays(self.pressure) if self.pressure else None
 
     def sample(self, particles) -> list[float]:
-        pressure = [p for p in self.probes if isinstance(p, PressureProbe)]
-        shaped = [p for p in self.probes if not isinstance(p, PressureProbe)]
-        readings = iter(pressure_readings(pressure, particles) if pressure else [])  # one pass for all
+        readings = iter(pressure_readings(self.pressure, particles, self._arrays) if self.pressure else [])  # one pass
+        shaped = self.shaped
         body = _body(particles, shaped[0].link) if shaped else None  # found once for all front and level probes
         return [float(next(readings)) if isinstance(p, PressureProbe) else p.sample(particles, body)
                 for p in self.probes]

@@ -212,16 +212,15 @@ class Simulation:
     def compile(self) -> float:
         """Compile (or load from cache) every kernel on a throw-away copy; returns seconds."""
         t0 = time.perf_counter()
+        self.probes.sample(self.particles)  # (read-only: the probes' compiled sums and cluster search)
         if self.engine is not None:
             scratch = Simulation(self.case)
             scratch.advance_engine(math.inf, max_steps=2, dt=1e-9, raise_unstable=False)
             scratch._initial_density()
-            scratch.probes.sample(scratch.particles)  # (the probes' compiled sums and cluster search)
             return time.perf_counter() - t0
         saved = (self.particles.x.copy(), self.particles.u.copy(), self.particles.kind.copy(),
                  self.particles.pressure.copy(), self.particles.number_density.copy(), self.t, self.steps)
         nl = self.neighbours
-        self.probes.sample(self.particles)  # (read-only: the probes' compiled sums and cluster search)
         self.step(1e-9)
         max_displacement(self.particles.x, self.particles.x[: self.particles.n_fluid], self.particles.n_fluid)
         mark_out(self.particles.x, self.particles.kind.copy(), self.lo, self.hi, self.particles.n_fluid)
