@@ -136,3 +136,25 @@ def test_bench_bad_input_exits_2(args, key, capsys, tmp_path):
     assert code == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and key in err, err
+
+
+def test_bench_speedups_pair_each_multi_thread_row_with_its_one_thread_row():
+    from emps.bench import speedups
+
+    def row(l0, radius, threads, loop_s):
+        return {"case": "dambreak", "l0_m": l0, "radius": radius, "wall": "particles", "threads": threads,
+                "particles": 100, "loop_s": loop_s}
+
+    rows = [row(0.01, 3.5, 1, 3.0), row(0.01, 3.5, 2, 2.0), row(0.01, 2.1, 2, 1.0), row(0.02, 3.5, 1, 1.0),
+            row(0.02, 3.5, 2, 0.8)]
+    ups = speedups(rows)
+    # the 2.1 row has no 1-thread partner and is left out; the others are 3.0 / 2.0 and 1.0 / 0.8
+    assert [(u["l0_m"], u["radius"], u["speedup"]) for u in ups] == [(0.01, 3.5, 1.5), (0.02, 3.5, 1.25)]
+
+
+def test_host_check_measures_one_ratio_per_round():
+    from emps.hostcheck import efficiency
+
+    h = efficiency(threads=1, rounds=3, passes=2)  # one thread against itself: the ratio is timing noise around 1
+    assert len(h["rounds"]) == 3 and h["min"] <= h["median"] <= h["max"]
+    assert 0.2 < h["median"] < 5.0  # two timings of the same 1-thread work differ by far less than 5x

@@ -101,6 +101,40 @@ def _spawn(cfg: dict, timeout: float) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+def _host_check(threads: int, timeout: float = 300) -> dict | None:
+    """``hostcheck.efficiency`` in its own process with ``threads`` numba threads (None if it
+    could not run)."""
+    env = dict(os.environ)
+    env["NUMBA_NUM_THREADS"] = str(threads)
+    cmd = [sys.executable, "-m", "emps.bench", "--host-check", str(threads)]
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+        return json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else None
+    except (subprocess.TimeoutExpired, ValueError, IndexError):
+        return None
+
+
+def speedups(rows: list[dict]) -> list[dict]:
+    """Speed-up of every multi-thread row over the 1-thread row of the same configuration
+    (time-loop wall seconds)."""
+    one = {(r.get("case"), r["l0_m"], r["radius"], r["wall"]): r for r in rows if r["threads"] == 1}
+    res = []
+    for r in rows:
+        base = one.get((r.get("case"), r["l0_m"], r["radius"], r["wall"]))
+        if r["threads"] > 1 and base is not None:
+            res.append({"l0_m": r["l0_m"], "radius": r["radius"], "wall": r["wall"], "threads": r["threads"],
+                        "particles": r["particles"], "speedup": base["loop_s"] / r["loop_s"]})
+    return res
+
+
+def _host_line(h: dict | None, when: str) -> str:
+    if h is None:
+        return f"host check ({when}): could not run"
+    return (f"host check ({when}): {h['threads']} threads each doing one thread's work run at {h['median']:.2f} "
+            f"(range {h['min']:.2f}-{h['max']:.2f}) of one thread's speed: a gather-bound loop like the engine's "
+            f"passes can gain at most {h['threads'] * h['median']:.2f}x from {h['threads']} threads on this host now")
+
+
 def default_walls() -> list[str]:
     from .config import WALL_MODELS
 
@@ -216,6 +250,10 @@ def main_bench(args) -> int:
     meta = {"command": "emps bench " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["bench"] else "emps bench",
             "cpu_count": os.cpu_count(), "numba": numba.__version__, "python": sys.version.split()[0],
             "load_average_start": os.getloadavg()}
+    multi = max(args.threads)
+    if multi > 1:  # what the host allows threads to gain, before and after (it drifts)
+        meta["host_check_start"] = _host_check(multi)
+        print(_host_line(meta["host_check_start"], "start"), flush=True)
     for l0 in args.sizes:
         for radius in args.radii:
             for wall in args.walls:
@@ -231,10 +269,20 @@ def main_bench(args) -> int:
                     rows.append(best)
                     print(table([best]).splitlines()[-1] if len(rows) > 1 else table([best]), flush=True)
     meta["load_average_end"] = os.getloadavg()
-    (out / "bench.json").write_text(json.dumps({"meta": meta, "results": rows}, indent=1) + "\n")
+    if multi > 1:
+        meta["host_check_end"] = _host_check(multi)
+    ups = speedups(rows)
+    (out / "bench.json").write_text(json.dumps({"meta": meta, "results": rows, "speedups": ups}, indent=1) + "\n")
     plot(rows, out / "bench.png")
     print()
     print(table(rows))
+    if ups:
+        print()
+        for u in ups:
+            print(f"speed-up on {u['threads']} threads: l0 = {u['l0_m']} m, re = {u['radius']} l0, {u['wall']}, "
+                  f"{u['particles']} particles: {u['speedup']:.2f}")
+        print(_host_line(meta.get("host_check_start"), "start"))
+        print(_host_line(meta.get("host_check_end"), "end"))
     print(f"\nwrote {out / 'bench.json'} and {out / 'bench.png'}")
     return 0
 
@@ -242,8 +290,14 @@ def main_bench(args) -> int:
 def main(argv=None) -> int:
     ap = _Parser(prog="python -m emps.bench")
     ap.add_argument("--one", help=argparse.SUPPRESS)
+    ap.add_argument("--host-check", type=int, help=argparse.SUPPRESS)
     add_arguments(ap)
     args = ap.parse_args(argv)
+    if args.host_check:
+        from .hostcheck import efficiency
+
+        print(json.dumps(efficiency(args.host_check)))
+        return 0
     if args.one:
         c = json.loads(args.one)
         print(json.dumps(run_one(c["l0"], c["radius"], c["wall"], c["threads"], c["steps"], c["warmup"],
