@@ -1,0 +1,73 @@
+"""Is the hydrostatic tank's p_A error the acoustic oscillation or the level? For every run folder
+of a sweep: the mean of p_A over a window, and the level of a fitted damped oscillation
+(c + b (t - t_mid) + a exp(-(t - t0) / tau) cos(w t + phi), w started at the record's strongest
+frequency), both against rho g h.
+
+    emps sweep hydrostatic --param resolution.l0=0.024,0.012,0.006,0.003 --set output.snapshots=false \\
+        --set output.vtu=false --out sweeps/res_hydrostatic --workers 1
+    python benchmarks/hydrostatic_level.py sweeps/res_hydrostatic [--window 1 3]
+
+docs/validation.md, "Resolution study".
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import OptimizeWarning, curve_fit
+
+
+def fitted_level(t: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
+    """(level c, amplitude a at the window's start, RMS residual) of the fit above; the best of
+    eight starting phases."""
+    t0, tm = t[0], 0.5 * (t[0] + t[-1])
+    freq = np.fft.rfftfreq(len(t), t[1] - t[0])
+    f0 = freq[1 + np.argmax(np.abs(np.fft.rfft(p - p.mean()))[1:])]
+
+    def model(t, c, a, tau, w, phi, b):
+        return c + b * (t - tm) + a * np.exp(-(t - t0) / tau) * np.cos(w * t + phi)
+
+    best = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", (OptimizeWarning, RuntimeWarning))
+        for phi in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
+            try:
+                q, _ = curve_fit(model, t, p, p0=[p.mean(), 2 * p.std(), 1.0, 2 * np.pi * f0, phi, 0.0], maxfev=20000)
+            except RuntimeError:
+                continue
+            r = float(np.sqrt(np.mean((model(t, *q) - p) ** 2)))
+            if best is None or r < best[2]:
+                best = (float(q[0]), float(abs(q[1])), r)
+    return best
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sweep", help="a folder written by emps sweep hydrostatic")
+    ap.add_argument("--window", type=float, nargs=2, default=[1.0, 3.0], metavar=("T0", "T1"))
+    a = ap.parse_args(argv)
+    from emps.validation.rundata import RunData
+
+    print(f"{'run':28s} {'mean (Pa)':>10s} {'error':>8s} {'fitted level':>12s} {'error':>8s} {'amplitude':>9s} {'residual':>8s}")
+    for run in sorted(Path(a.sweep).iterdir()):
+        if not (run / "summary.json").is_file():
+            continue
+        rd = RunData.load(run)
+        case = rd.case
+        depth = max(b.max[-1] for b in case.geometry.fluid) - min(b.min[-1] for b in case.geometry.fluid)
+        rho_g_h = case.fluid.density * float(np.linalg.norm(case.fluid.gravity)) * depth
+        pr = rd.probes
+        t, p = np.asarray(pr["t"]), np.asarray(pr["p_A"])
+        m = (t >= a.window[0]) & (t <= a.window[1])
+        t, p = t[m], p[m]
+        c, amp, res = fitted_level(t, p)
+        print(f"{run.name:28s} {p.mean():10.0f} {p.mean() / rho_g_h - 1:+8.2%} {c:12.0f} {c / rho_g_h - 1:+8.2%} "
+              f"{amp:9.0f} {res:8.0f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
