@@ -1,11 +1,11 @@
 """Is the hydrostatic tank's p_A error the acoustic oscillation or the level? For every run folder
-of a sweep: the mean of p_A over a window, and the level of a fitted damped oscillation
-(c + b (t - t_mid) + a exp(-(t - t0) / tau) cos(w t + phi), w started at the record's strongest
-frequency), both against rho g h.
+of a sweep: the mean of p_A over the validation's window (``emps validate hydrostatic``: 1 s to the
+end), and the level of a fitted damped oscillation (c + b (t - t_mid) + a exp(-(t - t0) / tau)
+cos(w t + phi), w started at the record's strongest frequency), both against rho g h.
 
     emps sweep hydrostatic --param resolution.l0=0.024,0.012,0.006,0.003 --set output.snapshots=false \\
         --set output.vtu=false --out sweeps/res_hydrostatic --workers 1
-    python benchmarks/hydrostatic_level.py sweeps/res_hydrostatic [--window 1 3]
+    python benchmarks/hydrostatic_level.py sweeps/res_hydrostatic
 
 docs/validation.md, "Resolution study".
 """
@@ -47,25 +47,25 @@ def fitted_level(t: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sweep", help="a folder written by emps sweep hydrostatic")
-    ap.add_argument("--window", type=float, nargs=2, default=[1.0, 3.0], metavar=("T0", "T1"))
     a = ap.parse_args(argv)
+    from emps.validation import metrics as M
+    from emps.validation.cases import VALIDATORS
     from emps.validation.rundata import RunData
 
+    val = VALIDATORS["hydrostatic"]
     print(f"{'run':28s} {'mean (Pa)':>10s} {'error':>8s} {'fitted level':>12s} {'error':>8s} {'amplitude':>9s} {'residual':>8s}")
     for run in sorted(Path(a.sweep).iterdir()):
         if not (run / "summary.json").is_file():
             continue
         rd = RunData.load(run)
-        case = rd.case
-        depth = max(b.max[-1] for b in case.geometry.fluid) - min(b.min[-1] for b in case.geometry.fluid)
-        rho_g_h = case.fluid.density * float(np.linalg.norm(case.fluid.gravity)) * depth
-        pr = rd.probes
-        t, p = np.asarray(pr["t"]), np.asarray(pr["p_A"])
-        m = (t >= a.window[0]) & (t <= a.window[1])
-        t, p = t[m], p[m]
-        c, amp, res = fitted_level(t, p)
-        print(f"{run.name:28s} {p.mean():10.0f} {p.mean() / rho_g_h - 1:+8.2%} {c:12.0f} {c / rho_g_h - 1:+8.2%} "
-              f"{amp:9.0f} {res:8.0f}")
+        h, g, rho = val.theory(rd)
+        t0, t1 = val.window(rd)
+        t, p = np.asarray(rd.probes["t"]), np.asarray(rd.probes["p_A"])
+        mean = M.window_stats(t, p, t0, t1)["mean"]
+        m = (t >= t0) & (t <= t1)
+        c, amp, res = fitted_level(t[m], p[m])
+        th = rho * g * h
+        print(f"{run.name:28s} {mean:10.0f} {mean / th - 1:+8.2%} {c:12.0f} {c / th - 1:+8.2%} {amp:9.0f} {res:8.0f}")
     return 0
 
 

@@ -6,7 +6,7 @@ point, at a few times, with its velocity, number density and pressure.
 
 Runs the case from the start on the fast engine (no outputs) and prints, at each time, the fluid
 particles inside the box of half-widths ``--box`` around ``--point`` (closest to the wall first),
-pressures in rho g H with H the highest fluid point at t = 0. docs/validation.md, "Impact peaks".
+pressures in rho g H with H the height of the water column (as ``emps validate`` scales them). docs/validation.md, "Impact peaks".
 """
 
 from __future__ import annotations
@@ -25,14 +25,15 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", type=int, default=12, help="particles shown per time")
     a = ap.parse_args(argv)
     from emps import Simulation, load_case
+    from emps.validation.cases import _column
 
     case = load_case(a.case, {"output.vtu": False, "output.snapshots": False})
     sim = Simulation(case)
     sim.compile()
     p = sim.particles
     nf = p.n_fluid
-    height = float(p.x[:nf, -1].max())
-    rho_g_h = case.fluid.density * float(np.linalg.norm(sim.g)) * height
+    _, height, g, rho = _column(case)
+    rho_g_h = rho * g * height
     n0 = sim.c_n.n0
     point, box = np.array(a.point), np.array(a.box)
     for t in sorted(a.times):

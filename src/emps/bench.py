@@ -117,10 +117,13 @@ def _host_check(threads: int, timeout: float = 300) -> dict | None:
 def speedups(rows: list[dict]) -> list[dict]:
     """Speed-up of every multi-thread row over the 1-thread row of the same configuration
     (time-loop wall seconds)."""
-    one = {(r.get("case"), r["l0_m"], r["radius"], r["wall"]): r for r in rows if r["threads"] == 1}
+    def config(r):
+        return r.get("case"), r["l0_m"], r["radius"], r["wall"]
+
+    one = {config(r): r for r in rows if r["threads"] == 1}
     res = []
     for r in rows:
-        base = one.get((r.get("case"), r["l0_m"], r["radius"], r["wall"]))
+        base = one.get(config(r))
         if r["threads"] > 1 and base is not None:
             res.append({"l0_m": r["l0_m"], "radius": r["radius"], "wall": r["wall"], "threads": r["threads"],
                         "particles": r["particles"], "speedup": base["loop_s"] / r["loop_s"]})

@@ -1,6 +1,7 @@
 """Inlined pair helpers shared by the fast engine's passes (``engine``), its list build
-(``celllists``) and the wall models' engine terms (``walls.terms``): the pair offset, and the
-kernel average of pressures carried hydrostatically to a particle.
+(``celllists``), the wall models' engine terms (``walls.terms``) and the probes' cluster search
+(``probes``): the pair offset, and the kernel average of pressures carried hydrostatically to a
+particle.
 
 ``D`` is the dimension as a compile-time constant at every call site, so the 3D branch costs
 nothing in 2D; inlined at the Numba level, the helpers compile under the caller's flags.

@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from .celllists import bin_static
+from .pairs import offset
 from .particles import FLUID, WALL
 
 # The probes are sampled from Python between calls of the compiled driver, up to 5000 times per
@@ -186,9 +187,7 @@ def _main_body(xf, link):
                 x0, x1 = xs[0, p], xs[1, p]
                 x2 = xs[2, p] if d > 2 else 0.0
                 for q in range(p + 1 if c2 == c else start[c2], start[c2 + 1]):
-                    r2 = (xs[0, q] - x0) ** 2 + (xs[1, q] - x1) ** 2
-                    if d > 2:
-                        r2 += (xs[2, q] - x2) ** 2
+                    r2 = offset(d, xs, q, x0, x1, x2)[3]
                     if r2 < link2:
                         rp = _root(parent, p)
                         rq = _root(parent, q)
