@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emps.analysis import load_reference
+from emps.validation.reference import load_reference
 from emps.validation import metrics as M
 from emps.validation.cases import IMPACT_THRESHOLD, IMPACT_WINDOW, LOB_PRESSURE, _lob_scales
 from emps.validation.rundata import RunData

@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from emps import checkpoint
-from emps.io.vtu import read_vtu_points
+from emps.runtime import checkpoint
+from emps.outputs.vtu import read_vtu_points
 
 
 def emps_cmd(*args) -> list[str]:

@@ -48,7 +48,7 @@ def main(argv=None):
         CLOCK = time.thread_time
     numba.set_num_threads(a.threads)
     from emps import Simulation, load_case
-    from emps import engine as E
+    from emps.stepper import engine as E
 
     r = a.radius
     case = load_case("dambreak", {"resolution.l0": a.l0, "kernel.radius_density": r, "kernel.radius_gradient": r,
@@ -90,7 +90,7 @@ def main(argv=None):
     for k, v in res.items():
         print(f"{k:52s} {v * 1e6:10.1f} {v / n_act * 1e9:9.1f} {v / pairs * 1e9:9.2f}")
     if a.reference:
-        from emps.stepper import correct, predict
+        from emps.stepper.reference import correct, predict
 
         ref = Simulation(case, engine=False)
         q, nl = ref.particles, ref.neighbours
@@ -104,9 +104,9 @@ def main(argv=None):
                     ref.grad_model, ref.pressure_model.code, ref._p_prm, ref.g, 0.5 * ref.l0, ref._nstar, q.pressure,
                     ref._pmin, ref._grad, ref._ubuf, ref._speed)
 
-        from emps import operators as O
-        from emps import stepper as S
-        from emps.pressure import pressure_kernel
+        from emps.physics import operators as O
+        from emps.stepper import reference as S
+        from emps.physics.pressure import pressure_kernel
 
         nfq, x, u, k, off, nb = q.n_fluid, q.x, q.u, q.kind, nl.nbr_off, nl.nbr
         ub, sp = ref._ubuf, ref._speed

@@ -26,7 +26,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", nargs="+", default=["dambreak", "hydrostatic"])
     a = ap.parse_args(argv)
     from emps import Simulation, load_case
-    from emps.analysis import front_error, hydrostatic_error
+    from emps.validation.reference import front_error, hydrostatic_error
 
     out = Path(a.out)
     res = {"reference": a.reference, "perturb_m": a.perturb}

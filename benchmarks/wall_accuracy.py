@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 import emps
-from emps.analysis import front_error, hydrostatic_error
+from emps.validation.reference import front_error, hydrostatic_error
 
 MODELS = ("particles", "one-layer")
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from emps.neighbours import build_verlet
+from emps.neighbours.verlet import build_verlet
 from emps.particles import FLUID
 
 

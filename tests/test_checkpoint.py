@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import emps
-from emps import checkpoint
+from emps.runtime import checkpoint
 from emps.cli import main
-from emps.config import CaseError
+from emps.case.schema import CaseError
 
 SMALL = {"resolution.l0": 0.024, "time.end": 0.1, "output.snapshot_interval": 0.03}
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from emps.cli import main
-from emps.io.vtu import read_vtu_points
+from emps.outputs.vtu import read_vtu_points
 
 
 def run_cli(*args):
@@ -153,7 +153,7 @@ def test_bench_speedups_pair_each_multi_thread_row_with_its_one_thread_row():
 
 
 def test_host_check_measures_one_ratio_per_round():
-    from emps.hostcheck import efficiency
+    from emps.bench.hostcheck import efficiency
 
     h = efficiency(threads=1, rounds=3, passes=2)  # one thread against itself: the ratio is timing noise around 1
     assert len(h["rounds"]) == 3 and h["min"] <= h["median"] <= h["max"]

@@ -14,8 +14,8 @@ import pytest
 
 import emps
 from emps import Simulation, load_case
-from emps.engine import J_NMOVED
-from emps.io.vtu import read_vtu_points
+from emps.stepper.engine import J_NMOVED
+from emps.outputs.vtu import read_vtu_points
 from emps.particles import FLUID, OUT
 
 COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False}
@@ -88,8 +88,8 @@ def test_collided_particles_get_the_density_at_their_moved_positions():
     """The engine computes n* once before the collision treatment and recomputes it only around
     the particles that collided: the result must equal a fresh number-density pass at the final
     (post-collision) positions, for every particle."""
-    from emps.operators import number_density
-    from emps.neighbours import build_verlet
+    from emps.physics.operators import number_density
+    from emps.neighbours.verlet import build_verlet
 
     ref, eng = _colliding_pair({})
     e = eng.engine

@@ -122,7 +122,7 @@ def test_near_wall_mask_is_conservative(dim):
     facing it) pass, the mask has the bit; and (2D) it does skip the tank's interior."""
     from numba import njit
 
-    from emps.walls import terms as T
+    from emps.walls.one_layer import terms as T
 
     @njit
     def tests(X, wf, wi, out):

@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from pydantic import BaseModel
 
 from emps.cli import main
-from emps.config import Case, load_case, resolved
+from emps.case.schema import Case, load_case, resolved
 
 BOUND = ["--set", "time.max_steps=3", "--set", "output.snapshots=false"]
 FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow],

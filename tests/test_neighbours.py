@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-import emps.simulation as simulation
+import emps.runtime.simulation as simulation
 from emps import load_case
-from emps.neighbours import brute_force_pairs, build_verlet
+from emps.neighbours.verlet import brute_force_pairs, build_verlet
 from emps.particles import FLUID, OUT
 
 
@@ -72,7 +72,7 @@ def test_engine_lists_cover_every_pair_at_every_stage(radii, gradient):
     neighbours for the cmps gradient's neighbourhood minimum); OUT particles are never listed.
     Small skin, long interval: early rebuilds mid-step happen. The second radii set has dummy
     particles (re_n > re_grad = re_lap)."""
-    from emps.engine import J_NACT, PAUSE, REBUILD
+    from emps.stepper.engine import J_NACT, PAUSE, REBUILD
 
     rn, rg, rl = radii
     case = load_case("dambreak", {**SMALL_SKIN, "kernel.radius_density": rn, "kernel.radius_gradient": rg,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from emps import Simulation, load_case
-from emps.config import CaseError
-from emps.walls.geometry import element_distance
+from emps.case.schema import CaseError
+from emps.walls.one_layer.geometry import element_distance
 from emps.walls.obstacles import obstacle_boxes
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision

@@ -15,13 +15,13 @@ import pytest
 import emps
 from emps import Simulation, load_case
 from emps.cli import main
-from emps.geometry import tank_shell
-from emps.operators import laplacian, pressure_gradient
+from emps.case.geometry import tank_shell
+from emps.physics.operators import laplacian, pressure_gradient
 from emps.particles import FLUID
-from emps.walls.geometry import WallGeometry, element_distance, polygon, segment
-from emps.walls.lattice import box_difference, direct_sums
-from emps.walls.one_layer import add_wall_gradient, wall_density, wall_predict
-from emps.walls.wallfit import WallPolynomial, exact_density, fit, monomials, samples_from_exact
+from emps.walls.one_layer.geometry import WallGeometry, element_distance, polygon, segment
+from emps.walls.one_layer.lattice import box_difference, direct_sums
+from emps.walls.one_layer.model import add_wall_gradient, wall_density, wall_predict
+from emps.walls.one_layer.wallfit import WallPolynomial, exact_density, fit, monomials, samples_from_exact
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 QUIET = {"output.vtu": False, "output.snapshots": False}
@@ -139,7 +139,7 @@ def test_pressure_points_by_their_definition(dim):
     sim.neighbours.build(p.x, p.kind)
     z_top = p.x[:nf, -1].max()
     P = np.maximum(0.0, 1000 * 9.8 * (z_top - 1.5 * l0 - p.x[:, -1]))  # the top rows at 0
-    from emps.operators import wall_pressure
+    from emps.physics.operators import wall_pressure
 
     wall_pressure(p.x, p.kind, P, nl.nbr_off, nl.nbr, sim.re_g, 1000.0, sim.g, 0.5 * l0, nf, p.n_list)
     wt = sim.wall_terms
@@ -244,7 +244,7 @@ def test_box_obstacle_virtual_lattice(dim):
         assert key(g.first_layer[-1]) == key(centres[cheb == 1])
         # sums at lattice points outside the box, around it
         case = _tank_case(dim, l0, **{"wall.model": "one-layer"})
-        from emps.walls.one_layer import OneLayerWall
+        from emps.walls.one_layer.model import OneLayerWall
 
         model = OneLayerWall(case)
         model.geometry = g
@@ -337,7 +337,7 @@ def test_polynomial_fit_within_its_stated_error():
     nf = sim.particles.n_fluid
     n_star = np.zeros(nf)
     wall_density(sim.particles.x, sim.particles.kind, nf, sim.wall_terms, n_star)
-    from emps.walls.wallfit import classify
+    from emps.walls.one_layer.wallfit import classify
 
     k, s = classify(sim.wall.geometry, sim.particles.x[:nf], 2.0, 2)
     ref = np.zeros(nf)
@@ -373,7 +373,7 @@ def test_still_tank_one_layer():
     w = sim.wall.describe()
     assert w["impermeability_activations"] == 0
     assert w["closest_wall_approach_m"] > w["min_distance_m"] > 0
-    from emps.analysis import hydrostatic_error
+    from emps.validation.reference import hydrostatic_error
 
     e = hydrostatic_error(np.array(t), np.array(pa), 1000.0, 9.8, 0.432, 0.8, 1.5)
     assert abs(e["relative_error"]) < 0.07, e
@@ -484,7 +484,7 @@ def test_dam_break_never_loses_a_particle_through_a_wall(l0, tmp_path):
     """The report's dam break to 1.5 s with the one-layer wall at its resolution and at l0/2; at
     the report's resolution the front also stays within 0.05 (RMS in Z) of the multi-layer wall's
     against Martin & Moyce (the issue's acceptance bound; measured 0.087 vs 0.091)."""
-    from emps.analysis import front_error
+    from emps.validation.reference import front_error
 
     res = emps.run("dambreak", out=tmp_path, overrides={"resolution.l0": l0, "wall.model": "one-layer", **QUIET})
     assert res.status == "completed"

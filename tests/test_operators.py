@@ -7,8 +7,8 @@ rounding, so tolerances are a few hundred ulps of the field's magnitude."""
 import numpy as np
 import pytest
 
-from emps.kernel import LatticeConstants
-from emps.operators import (GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian, laplacian_coefficient, minimum_pressure,
+from emps.physics.kernel import LatticeConstants
+from emps.physics.operators import (GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian, laplacian_coefficient, minimum_pressure,
                             pressure_gradient)
 
 RADII = [(2, 3.5), (2, 2.1), (3, 2.1), (3, 3.5)]
@@ -102,8 +102,8 @@ def test_pressure_smoothing_keeps_hydrostatic_field_and_damps_a_spike(make_latti
     hydrostatic field P = rho |g| (h - y) is a fixed point at every particle, edge ones included
     (each term of the average equals P_i). A spike delta on one particle keeps (1 - alpha) delta
     there and gives each neighbour j the share alpha delta w_jc / sum_k w_jk. Rounding only."""
-    from emps.kernel import weight
-    from emps.operators import smooth_pressure
+    from emps.physics.kernel import weight
+    from emps.physics.operators import smooth_pressure
 
     x, kind, off, nbr, c = make_lattice(dim, 4, radius)
     rho, alpha = 1000.0, 0.5

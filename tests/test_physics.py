@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import emps
-from emps.analysis import hydrostatic_error
+from emps.validation.reference import hydrostatic_error
 from emps.particles import FLUID
 
 

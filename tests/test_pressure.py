@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from emps.config import PressureCfg
-from emps.pressure import PRESSURE_MODELS, make_pressure_model
+from emps.case.schema import PressureCfg
+from emps.physics.pressure import PRESSURE_MODELS, make_pressure_model
 
 N0, RHO, C = 25.892, 1000.0, 20.0
 

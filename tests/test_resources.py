@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import emps
-from emps import resources
-from emps.config import CaseError
-from emps.resources import check_memory, estimate_memory, parse_bytes
+from emps.runtime import resources
+from emps.case.schema import CaseError
+from emps.runtime.resources import check_memory, estimate_memory, parse_bytes
 
 
 def lattice_neighbours(r: float, d: int) -> int:
@@ -55,7 +55,7 @@ def test_estimate_counts_particles_exactly_and_bounds_the_arrays(name, over):
 
 
 def test_refused_before_any_array_is_allocated(monkeypatch):
-    import emps.simulation as simulation
+    import emps.runtime.simulation as simulation
 
     def no(*a, **k):
         raise AssertionError("allocated before the memory check")

@@ -6,7 +6,7 @@ import io
 import numpy as np
 from PIL import Image
 
-from emps.io.snapshots import SnapshotWriter
+from emps.outputs.snapshots import SnapshotWriter
 from emps.particles import Particles
 
 

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from emps.cli import main
-from emps.config import CaseError
+from emps.case.schema import CaseError
 from emps.validation.sweep import parse_params, read_sweep_csv, sweep
 
 # a coarse, short hydrostatic tank (10 x 9 fluid particles, 0.05 s): a few seconds per variant

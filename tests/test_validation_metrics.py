@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import emps
-from emps.analysis import MM_FRONT_N2_2, load_reference
+from emps.validation.reference import MM_FRONT_N2_2, load_reference
 from emps.particles import FLUID, WALL
-from emps.probes import LevelProbe, water_level
+from emps.outputs.probes import LevelProbe, water_level
 from emps.validation import VALIDATORS
 from emps.validation import metrics as M
 from emps.validation.cases import LOB_LEVEL, LOB_PRESSURE
@@ -227,7 +227,7 @@ def test_pressure_probe_with_a_normal_sees_only_its_side_of_the_face():
     particle below the plane (the neighbouring face's water) do not count; with no fluid above
     it reads 0 (dry); with one fluid particle above, it reads that particle's pressure carried to
     the probe by the hydrostatic term. Without the normal the same probe averages them all."""
-    from emps.probes import PressureProbe
+    from emps.outputs.probes import PressureProbe
 
     class P:
         def __init__(self, x, kind, p):
@@ -255,7 +255,7 @@ def test_main_body_equals_connected_components_of_all_close_pairs(d):
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    from emps.probes import main_body
+    from emps.outputs.probes import main_body
 
     def reference(x, link):
         pairs = cKDTree(x).query_pairs(link, output_type="ndarray")

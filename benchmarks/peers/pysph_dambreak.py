@@ -97,7 +97,7 @@ def ensure_venv(venv: Path) -> Path:
 
 def emps_particles(l0: float, radius: float) -> int:
     from emps.bench import _case
-    from emps.simulation import Simulation
+    from emps.runtime.simulation import Simulation
 
     return Simulation(_case(l0, radius, "particles")).particles.n_total
 

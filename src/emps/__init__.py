@@ -62,7 +62,7 @@ if "NUMBA_CACHE_DIR" not in _os.environ:
     if "numba" in _sys.modules:  # imported before emps: numba has read its configuration already
         _sys.modules["numba"].config.CACHE_DIR = _os.environ["NUMBA_CACHE_DIR"]
 
-from .config import CaseError, load_case  # noqa: E402
-from .simulation import RunResult, Simulation, read_probes, resume, run  # noqa: E402
+from emps.case.schema import CaseError, load_case  # noqa: E402
+from emps.runtime.simulation import RunResult, Simulation, read_probes, resume, run  # noqa: E402
 
 __all__ = ["CaseError", "RunResult", "Simulation", "load_case", "read_probes", "resume", "run", "__version__"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .config import CaseError
+from emps.case.schema import CaseError
 
 
 def one_line(text: str) -> str:
@@ -61,14 +61,14 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--time", type=float, default=None, help="simulated time to sample, s (default: min(time.end, 1))")
     f.add_argument("--every", type=int, default=10, help="steps between samples (default 10)")
     f.add_argument("--out", help="JSON file for wall.polynomial_file (default runs/<case>/wallfit.json)")
-    from .bench import add_arguments
+    from emps.bench import add_arguments
 
     add_arguments(sub.add_parser("bench", help="time the dam break at several sizes, radii and thread counts"))
     return p
 
 
 def cmd_cases(args) -> int:
-    from .config import builtin_cases, read_case_dict
+    from emps.case.schema import builtin_cases, read_case_dict
 
     for name, path in sorted(builtin_cases().items()):
         data, _ = read_case_dict(path)
@@ -79,9 +79,9 @@ def cmd_cases(args) -> int:
 def cmd_run(args) -> int:
     from pathlib import Path
 
-    from .checkpoint import CheckpointError
-    from .config import load_case
-    from .simulation import Simulation
+    from emps.runtime.checkpoint import CheckpointError
+    from emps.case.schema import load_case
+    from emps.runtime.simulation import Simulation
 
     if args.resume is not None:
         if args.out is not None:
@@ -123,7 +123,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validation import validate
+    from emps.validation import validate
 
     res = validate(args.case, out=args.out, from_run=args.from_run, overrides=args.overrides, progress=not args.quiet)
     if not args.quiet:
@@ -140,7 +140,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .validation.sweep import sweep
+    from emps.validation.sweep import sweep
 
     res = sweep(args.case, args.params, args.overrides, out=args.out, workers=args.workers, scheduler=args.scheduler,
                 progress=not args.quiet)
@@ -153,13 +153,13 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_wallfit(args) -> int:
-    from .walls.wallfit import wallfit_command
+    from emps.walls.one_layer.wallfit import wallfit_command
 
     return wallfit_command(args)
 
 
 def cmd_bench(args) -> int:
-    from .bench import main_bench
+    from emps.bench import main_bench
 
     return main_bench(args)
 

@@ -17,10 +17,10 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import Case, CaseError, load_case, read_case_dict
-from ..io.files import atomic_write, write_json
-from .cases import VALIDATORS, Validator
-from .rundata import RunData
+from emps.case.schema import Case, CaseError, load_case, read_case_dict
+from emps.outputs.files import atomic_write, write_json
+from emps.validation.cases import VALIDATORS, Validator
+from emps.validation.rundata import RunData
 
 __all__ = ["VALIDATORS", "ValidationResult", "validate", "validate_run", "validator_for"]
 
@@ -71,7 +71,7 @@ def validate(case: str | Path, out: str | Path | None = None, from_run: str | Pa
             raise CaseError(f"--from '{from_run}': that run is case '{rd.case.case.name}', not '{v.name}'")
         out = Path(out) if out is not None else rd.run_dir
     else:
-        from ..simulation import Simulation
+        from emps.runtime.simulation import Simulation
 
         c = load_case(case, overrides)
         out = Path(out) if out is not None else Path("runs") / c.case.name

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis import MM_FRONT_N2_2, load_reference
-from ..particles import FLUID
-from ..probes import PressureProbe
-from . import metrics as M
-from .rundata import RunData
+from emps.validation.reference import MM_FRONT_N2_2, load_reference
+from emps.particles import FLUID
+from emps.outputs.probes import PressureProbe
+from emps.validation import metrics as M
+from emps.validation.rundata import RunData
 
 KO_EXP = "koshizuka1995_exp_front_pysph.csv"
 KO_MPS = "koshizuka_oka1996_MPS_front_pysph.csv"
@@ -465,6 +465,6 @@ class Hydrostatic(Validator):
 
 VALIDATORS: dict[str, Validator] = {v.name: v for v in (DamBreak(), KoshizukaOka(), Lobovsky(), Hydrostatic())}
 
-from .spheric2 import SphericTest2  # noqa: E402  (it builds on this module's helpers)
+from emps.validation.spheric2 import SphericTest2  # noqa: E402  (it builds on this module's helpers)
 
 VALIDATORS[SphericTest2.name] = SphericTest2()

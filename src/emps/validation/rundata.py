@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Case, CaseError, load_case
-from ..io.vtu import read_vtu_points
-from ..simulation import read_probes
+from emps.case.schema import Case, CaseError, load_case
+from emps.outputs.vtu import read_vtu_points
+from emps.runtime.simulation import read_probes
 
 
 @dataclass

@@ -33,8 +33,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..config import CaseError, load_case, parse_value, read_case_dict, resolved
-from ..io.files import atomic_write, write_json
+from emps.case.schema import CaseError, load_case, parse_value, read_case_dict, resolved
+from emps.outputs.files import atomic_write, write_json
 
 #: s to wait for a Dask scheduler before giving up
 CONNECT_TIMEOUT_S = 15.0
@@ -165,9 +165,9 @@ def run_variant(case_data: dict, overrides: dict, run_dir: str, validator: str |
     import numba
 
     numba.set_num_threads(1)
-    from ..simulation import Simulation
-    from . import VALIDATORS, validate_run
-    from .rundata import RunData
+    from emps.runtime.simulation import Simulation
+    from emps.validation import VALIDATORS, validate_run
+    from emps.validation.rundata import RunData
 
     out = Path(run_dir)
     t0 = time.perf_counter()
@@ -208,8 +208,8 @@ def sweep(case: str | Path, params: list[str] | list[tuple[str, list]], override
     """Run every combination of ``params`` (``["key=v1,v2", ...]`` or parsed pairs) of ``case``
     with the common ``overrides``; see the module docstring. Raises CaseError on bad input before
     anything runs."""
-    from . import VALIDATORS, validate_run
-    from .rundata import RunData
+    from emps.validation import VALIDATORS, validate_run
+    from emps.validation.rundata import RunData
 
     pairs = parse_params(params) if params and isinstance(params[0], str) else list(params)
     if not pairs:
@@ -395,7 +395,7 @@ def _run_dask(client, base, pending, root, validator, done):
 def sweep_plots(root: Path, variants, rows, pairs, validator) -> list[str]:
     """Overlay of every completed variant (the validator's plots) and, for a single numeric
     parameter, the key metrics against it. Files in ``root/plots``; returns their names."""
-    from .rundata import RunData
+    from emps.validation.rundata import RunData
 
     folder = root / "plots"
     folder.mkdir(exist_ok=True)
@@ -413,13 +413,13 @@ def sweep_plots(root: Path, variants, rows, pairs, validator) -> list[str]:
         names += [f for _, f in validator.overlay(runs, folder)]
     if len(pairs) == 1 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pairs[0][1]):
         key = pairs[0][0]
-        from .cases import _plt, _save
+        from emps.validation.cases import _plt, _save
 
         plt = _plt()
         ok = [rows[v.name] for v in variants if v.name in rows and rows[v.name]["status"] == "completed"]
         mets = [m for m in validator.key_metrics if any(r.get(m) is not None for r in ok)]
         if ok and mets:
-            from . import read_validation
+            from emps.validation import read_validation
 
             refs = (read_validation(ok[0]["run_dir"]) or {}).get("metrics", {})
             fig, axes = plt.subplots(1, len(mets), figsize=(4.2 * len(mets), 3.6), dpi=110, squeeze=False)

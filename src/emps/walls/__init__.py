@@ -1,11 +1,19 @@
-"""Wall models. ``WALL_MODELS`` maps the case key ``wall.model`` to a builder.
+"""Wall models: ``WALL_MODELS`` maps the case key ``wall.model`` to the model's class.
 
-A wall model has ``build() -> (wall positions, dummy positions)``, ``total_layers`` (for the domain
-bounds), ``describe() -> dict`` and ``stepper_terms(sim) -> WallTerms``, the data of its compiled
-terms in the step (``walls.one_layer``; the multi-layer wall has none).
+A wall model class has a ``name``, an integer ``code`` (unique), ``terms`` (its per-particle terms
+in the step, a namespace of five compiled functions: ``emps.walls.hooks``), and builds from a case:
+``build() -> (wall positions, dummy positions)``, ``total_layers`` (the domain bounds follow it),
+``describe() -> dict``, the diagnostics ``wall_min`` / ``contacts`` (empty without terms), and,
+if its terms need data, ``engine_data(params, n_fluid) -> (wf, wi)``.
+
+Adding a wall model is one module with its class and one line here; the tests run over this
+registry.
 """
 
-from .one_layer import OneLayerWall
-from .particles import ParticleWall
+from emps.walls.one_layer.model import OneLayerWall
+from emps.walls.particles import ParticleWall
 
-WALL_MODELS = {"particles": ParticleWall, "one-layer": OneLayerWall}
+WALL_MODELS = {cls.name: cls for cls in (ParticleWall, OneLayerWall)}
+#: code -> terms namespace, for the compile-time dispatch of ``emps.walls.hooks``
+WALL_TERMS = {cls.code: cls.terms for cls in WALL_MODELS.values()}
+assert len(WALL_TERMS) == len(WALL_MODELS), "wall model codes must be unique"

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import cells
+from emps.case.geometry import cells
 
 _TOL = 1e-9
 

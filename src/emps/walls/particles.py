@@ -20,9 +20,12 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from types import SimpleNamespace
 
-from ..geometry import tank_shell
+import numpy as np
+from numba import njit
+
+from emps.case.geometry import tank_shell
 
 
 def layers_needed(radius: float) -> int:
@@ -30,8 +33,44 @@ def layers_needed(radius: float) -> int:
     return max(1, math.ceil(radius - 1e-9) - 1)
 
 
+# -- its terms: none, every layer is made of particles (emps.walls.hooks) ---------------------------
+@njit(inline="always", cache=True)
+def _no_density(D, i, X, wf, wi):
+    return 0.0
+
+
+@njit(inline="always", cache=True)
+def _no_laplacian(D, i, X, U, wf, wi):
+    return 0.0, 0.0, 0.0
+
+
+@njit(inline="always", cache=True)
+def _no_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+    return 0.0, 0.0, 0.0
+
+
+@njit(inline="always", cache=True)
+def _no_collision(D, i, X, U, dist, restitution, wf, wi):
+    return 0.0, 0.0, 0.0, False
+
+
+@njit(inline="always", cache=True)
+def _no_constraint(D, i, X, U, slot, record, wf, wi):
+    pass
+
+
+NO_TERMS = SimpleNamespace(density=_no_density, laplacian=_no_laplacian, gradient=_no_gradient,
+                           collision=_no_collision, constrain=_no_constraint)
+
+
 class ParticleWall:
+    """Wall and dummy particles in layers on the tank and the obstacles; no per-particle terms."""
+
     name = "particles"
+    code = 0
+    terms = NO_TERMS
+    wall_min = np.zeros(0)  #: (diagnostics of wall models with terms: none here)
+    contacts = np.zeros(0, np.int64)
 
     def __init__(self, case):
         k = case.kernel
@@ -47,18 +86,12 @@ class ParticleWall:
     def build(self) -> tuple[np.ndarray, np.ndarray]:
         """(wall positions, dummy positions), each ``[m, d]`` in m: the tank's, then the obstacles'
         (``walls.obstacles``: boxes filled to the same depths)."""
-        from .obstacles import obstacle_particles
+        from emps.walls.obstacles import obstacle_particles
 
         pts, layer = tank_shell(self.tank, self.l0, self.total_layers)
         ow, od = obstacle_particles(self.case, self.wall_layers, self.total_layers)
         return (np.concatenate([pts[layer <= self.wall_layers], ow]),
                 np.concatenate([pts[layer > self.wall_layers], od]))
-
-    def stepper_terms(self, sim):
-        """No wall functions: every layer is made of particles."""
-        from .one_layer import null_terms
-
-        return null_terms(sim.particles.dim)
 
     def describe(self) -> dict:
         return {"model": self.name, "wall_layers": self.wall_layers, "dummy_layers": self.total_layers - self.wall_layers}

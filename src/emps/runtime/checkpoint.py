@@ -6,12 +6,8 @@ reads, so that a run resumed from it computes exactly what the uninterrupted run
 
 - the particles: position, velocity, kind (fluid/wall/dummy/out), pressure, number density;
 - time, step count, the largest speed of the last step (the adaptive time step's only state);
-- the neighbour list: its reference positions, the steps since its last build and the build
-  counters. The lists themselves are not stored (they are the biggest array of a run); they are
-  rebuilt from the reference positions, which is the same deterministic computation that made them,
-  and checked against a CRC-32 of the original lists;
-- with the fast engine (``emps.engine``) instead: the slot order of the particles (``ids``; the
-  engine re-sorts the fluid by cell), its second position/velocity buffer, reference positions,
+- the stepper's state (``emps.stepper.engine``): the slot order of the particles (``ids``; the
+  stepper re-sorts the fluid by cell), its second position/velocity buffer, reference positions,
   neighbour lists (padded rows, stored as they are: rebuilding them would re-sort the fluid) and
   its whole float/int state (time, step, umax, steps since the build, build counters, ...);
 - the output events (next probe, VTU and picture), every probe row so far, the VTU times, the
@@ -36,10 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .config import Case, CaseError, load_case, resolved
-from .io.files import _fsync_dir
-from .particles import FLUID
+from emps import __version__
+from emps.case.schema import Case, CaseError, load_case, resolved
+from emps.outputs.files import _fsync_dir
+from emps.stepper.driver import J_SINCE
 
 FORMAT = 1
 FOLDER = "checkpoints"
@@ -110,17 +106,11 @@ def _savez(f, arrays: dict[str, np.ndarray]) -> None:
 
 def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
     """Write the state of ``sim`` and ``loop`` as a new checkpoint; returns its path."""
-    p, nl, eng = sim.particles, sim.neighbours, sim.engine
+    p, eng = sim.particles, sim.engine
     d = p.dim
     log = sim.out_log
-    if eng is None:
-        lists = {"steps_since": nl.steps_since, "builds": nl.builds, "early_builds": nl.early_builds,
-                 "nbr_len": int(len(nl.nbr)), "nbr_crc": _crc(nl.nbr), "nbr_off_crc": _crc(nl.nbr_off)}
-    else:
-        from .engine import J_SINCE
-
-        lists = {"engine": True, "stride": int(eng.stride), "steps_since": int(eng.si[J_SINCE]),
-                 "builds": eng.builds, "early_builds": eng.early_builds}
+    lists = {"engine": True, "stride": int(eng.stride), "steps_since": int(eng.si[J_SINCE]),
+             "builds": eng.builds, "early_builds": eng.early_builds}
     meta = {
         "format": FORMAT, "emps_version": __version__, "parameters": resolved(sim.case),
         "t": sim.t, "steps": sim.steps, "umax": float(sim.umax),
@@ -134,7 +124,7 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
     arrays = {
         "meta": np.array(json.dumps(meta)),
         "x": p.x, "u": p.u, "kind": p.kind, "pressure": p.pressure, "number_density": p.number_density,
-        "x_ref": nl.x_ref if eng is None else eng.Xref,
+        "x_ref": eng.Xref,
         "probe_rows": np.array(loop.rows, dtype=np.float64).reshape(-1, n_cols),
         "pvd_times": np.array(loop.pvd_times, dtype=np.float64),
         "out_particle": np.array([e["particle"] for e in log], dtype=np.int64),
@@ -142,11 +132,11 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
         "out_t": np.array([e["t"] for e in log], dtype=np.float64),
         "out_position": np.array([e["position"] for e in log], dtype=np.float64).reshape(-1, d),
         # wall model diagnostics (one-layer wall: closest approach, impermeability activations)
-        "wall_min": sim.wall_terms.wall_min, "wall_contacts": sim.wall_terms.contacts,
+        "wall_min": sim.wall.wall_min, "wall_contacts": sim.wall.contacts,
+        # the stepper's state: slot order, second buffer, lists, counters
+        "ids": p.ids, "engine_x2": eng.X2, "engine_u2": eng.U2, "engine_nbr": eng.nbr,
+        "engine_cnt": eng.cnt, "engine_st": eng.st, "engine_si": eng.si,
     }
-    if eng is not None:
-        arrays.update({"ids": p.ids, "engine_x2": eng.X2, "engine_u2": eng.U2, "engine_nbr": eng.nbr,
-                       "engine_cnt": eng.cnt, "engine_st": eng.st, "engine_si": eng.si})
     target = Path(folder) / FOLDER
     target.mkdir(parents=True, exist_ok=True)
     path = target / f"step_{sim.steps:010d}.npz"
@@ -247,19 +237,13 @@ def restore(sim, ck: Checkpoint) -> LoopState:
     sim.out_log = [{"particle": int(i), "t": float(t), "step": int(s), "position": [float(v) for v in pos]}
                    for i, t, s, pos in zip(a["out_particle"], a["out_t"], a["out_step"], a["out_position"].reshape(-1, d))]
     nm = m["neighbours"]
-    eng = sim.engine
-    if bool(nm.get("engine")) != (eng is not None):
-        raise CaseError(f"--resume: checkpoint {ck.path} was written by the "
-                        f"{'fast engine' if nm.get('engine') else 'reference step'}, this run uses the "
-                        f"{'fast engine' if eng is not None else 'reference step'} (a run of an older emps?)")
-    if eng is not None:
-        _restore_engine(sim, ck)
-    else:
-        sim.t, sim.steps, sim.umax = float(m["t"]), int(m["steps"]), float(m["umax"])
-        _restore_lists(sim, ck)
-    if "wall_min" in a and a["wall_min"].shape == sim.wall_terms.wall_min.shape:
-        sim.wall_terms.wall_min[:] = a["wall_min"]
-        sim.wall_terms.contacts[:] = a["wall_contacts"]
+    if not nm.get("engine"):
+        raise CaseError(f"--resume: checkpoint {ck.path} was written by the reference step of an older emps, "
+                        "which this version no longer has; run the case again from the start")
+    _restore_engine(sim, ck)
+    if "wall_min" in a and a["wall_min"].shape == sim.wall.wall_min.shape:
+        sim.wall.wall_min[:] = a["wall_min"]
+        sim.wall.contacts[:] = a["wall_contacts"]
     n_cols = 1 + len(sim.probes.names)
     rows = a["probe_rows"].reshape(-1, n_cols)
     return LoopState(
@@ -274,8 +258,6 @@ def restore(sim, ck: Checkpoint) -> LoopState:
 
 def _restore_engine(sim, ck: Checkpoint) -> None:
     """The fast engine's state as saved: slot order, buffers, lists and counters, bit for bit."""
-    from .engine import I_STRIDE
-
     a, eng, p = ck.arrays, sim.engine, sim.particles
     stride = int(ck.meta["neighbours"]["stride"])
     if a["engine_nbr"].shape != (p.n_list * stride,) or a["engine_cnt"].shape != eng.cnt.shape or \
@@ -286,32 +268,11 @@ def _restore_engine(sim, ck: Checkpoint) -> None:
     eng.U2[...] = a["engine_u2"]
     eng.Xref[...] = a["x_ref"]
     eng.stride = stride
-    eng.ip[I_STRIDE] = stride
     eng.nbr = np.array(a["engine_nbr"], dtype=np.int32)
     eng.cnt[...] = a["engine_cnt"]
     eng.st[:] = a["engine_st"]
     eng.si[:] = a["engine_si"]
     eng.lists_valid = True
-
-
-def _restore_lists(sim, ck: Checkpoint) -> None:
-    m, a = ck.meta, ck.arrays
-    p, nl = sim.particles, sim.neighbours
-    # Rebuild the lists as they were built: from the reference positions, with the kinds of that
-    # moment (particles that left since the build were still fluid then).
-    nm = m["neighbours"]
-    built_at = sim.steps - nm["steps_since"]
-    kind_then = p.kind.copy()
-    for e in sim.out_log:
-        if e["step"] >= built_at:
-            kind_then[e["particle"]] = FLUID
-    x_then = p.x.copy()
-    x_then[: nl.n_moving] = a["x_ref"]
-    nl.build(x_then, kind_then)
-    if len(nl.nbr) != nm["nbr_len"] or _crc(nl.nbr) != nm["nbr_crc"] or _crc(nl.nbr_off) != nm["nbr_off_crc"]:
-        raise CheckpointError(f"{ck.path}: the neighbour lists rebuilt from the checkpoint differ from the "
-                              "saved ones; this checkpoint cannot be resumed exactly")
-    nl.steps_since, nl.builds, nl.early_builds = nm["steps_since"], nm["builds"], nm["early_builds"]
 
 
 class Policy:

@@ -25,8 +25,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .particles import OUT
-from .pairs import offset
+from emps.particles import OUT
+from emps.physics.pairs import offset
 
 
 @njit(inline="always", cache=True)
@@ -169,28 +169,21 @@ def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_i
 
 
 @njit(parallel=True, cache=True)
-def build_lists(X, n_act, nf, n_list, lo, inv_h, dims, reach, r_list,
+def build_lists(D, X, n_act, nf, n_list, lo, inv_h, dims, reach, r_list,
                 f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt, wall_wall):
     """Fill the padded lists of the active fluid rows ``i < n_act`` and the wall rows
     ``nf <= i < n_list`` (OUT rows ``n_act <= i < nf`` get empty lists); wall rows get their wall
-    neighbours only if ``wall_wall`` (the neighbourhood minimum of P needs them). Returns the
-    longest row; if it exceeds ``stride`` the lists are incomplete and must be rebuilt with a
-    larger stride."""
+    neighbours only if ``wall_wall`` (the neighbourhood minimum of P needs them). ``D`` is the
+    dimension (a compile-time constant of the caller). Returns the longest row; if it exceeds
+    ``stride`` the lists are incomplete and must be rebuilt with a larger stride."""
     r2max = r_list * r_list
     n_rows = n_act + (n_list - nf)
     longest = 0
-    if X.shape[0] == 2:
-        for r in prange(n_rows):
-            i = np.int64(r) if r < n_act else np.int64(nf + r - n_act)
-            m = _build_row(2, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items,
-                           stride, nbr, cnt, wall_wall)
-            longest = max(longest, m)
-    else:
-        for r in prange(n_rows):
-            i = np.int64(r) if r < n_act else np.int64(nf + r - n_act)
-            m = _build_row(3, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items,
-                           stride, nbr, cnt, wall_wall)
-            longest = max(longest, m)
+    for r in prange(n_rows):
+        i = np.int64(r) if r < n_act else np.int64(nf + r - n_act)
+        m = _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items,
+                       stride, nbr, cnt, wall_wall)
+        longest = max(longest, m)
     for i in range(n_act, nf):
         cnt[0, i] = 0
         cnt[1, i] = 0

@@ -31,7 +31,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from .config import Case, CaseError
+from emps.case.schema import Case, CaseError
 
 #: neighbour indices are int32 (``neighbours.build_verlet``)
 MAX_PARTICLES = 2**31 - 1
@@ -63,7 +63,7 @@ def _cells(length: float, l0: float) -> float:
 
 
 def _wall_layers(case: Case) -> int:
-    from .walls import WALL_MODELS
+    from emps.walls import WALL_MODELS
 
     try:
         layers = getattr(WALL_MODELS[case.wall.model](case), "total_layers", None)

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..particles import DUMMY, FLUID, WALL
-from .files import atomic_write
+from emps.particles import DUMMY, FLUID, WALL
+from emps.outputs.files import atomic_write
 
 
 class SnapshotWriter:
@@ -78,7 +78,7 @@ class SnapshotWriter:
 
     def write(self, path: Path, particles, t: float) -> None:
         if particles.x.shape[1] == 3:  # a perspective view beside the slice (io/view3d.py)
-            from .view3d import write_view3d
+            from emps.outputs.view3d import write_view3d
 
             if not self.pmax:
                 fl = particles.kind == FLUID

@@ -60,10 +60,7 @@ import math
 
 from numba import njit
 
-from ..pairs import carried_sums
-
-WALL_TERMS = {"particles": 0, "one-layer": 1}
-ONE_LAYER = 1
+from emps.physics.pairs import carried_sums
 
 # wi header (row 0)
 (H_NB, H_NE, H_M, H_NT, H_RBOX, H_RPLANE, H_REDGE, H_RTAB, H_RPRM, H_RPOLY, H_RWMIN, H_RCONT, H_NC, H_RMASK, H_MD0, H_MD1,
@@ -507,41 +504,51 @@ def _near_any_box(D, i, X, wf, wi, density):
     return near
 
 
-# -- the hooks the engine calls -------------------------------------------------------------------
+# -- the terms (emps.walls.hooks) ----------------------------------------------------------------
 @njit(inline="always", **KW)
-def density_term(code, D, i, X, wf, wi):
+def density(D, i, X, wf, wi):
+    """Z_n(x_i), the removed layers' number density (eq 19-21), where the mask allows it."""
     v = 0.0
-    if code == ONE_LAYER:
-        if _prm(wf, wi, E_POLY) != 0.0 or (_mask(D, i, X, wf, wi) & MASK_ANY_BOX):
-            v = _ol_density(D, i, X, wf, wi)
+    if _prm(wf, wi, E_POLY) != 0.0 or (_mask(D, i, X, wf, wi) & MASK_ANY_BOX):
+        v = _ol_density(D, i, X, wf, wi)
     return v
 
 
 @njit(inline="always", **KW)
-def laplacian_term(code, D, i, X, U, wf, wi):
+def laplacian(D, i, X, U, wf, wi):
+    """Eq 26 with a wall at rest, unscaled, where the mask allows it."""
     v0 = v1 = v2 = 0.0
-    if code == ONE_LAYER:
-        if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
-            v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi)
+    if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
+        v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi)
     return v0, v1, v2
 
 
 @njit(inline="always", **KW)
-def gradient_term(code, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+def gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+    """Eq 27-29, unscaled, where the mask allows it."""
     v0 = v1 = v2 = 0.0
-    if code == ONE_LAYER:
-        if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
-            v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
+    if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
+        v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
     return v0, v1, v2
 
 
 @njit(inline="always", **KW)
-def collision_term(code, D, i, X, U, dist, restitution, wf, wi):
+def collision(D, i, X, U, dist, restitution, wf, wi):
+    """None: the one-layer wall keeps particles off by ``constrain`` (``f_imp``)."""
     return 0.0, 0.0, 0.0, False
 
 
 @njit(inline="always", **KW)
-def constrain_term(code, D, i, X, U, slot, record, wf, wi):
-    if code == ONE_LAYER:
-        if _mask(D, i, X, wf, wi) & MASK_ELEMENT:
-            _ol_constrain(D, i, X, U, slot, record, wf, wi)
+def constrain(D, i, X, U, slot, record, wf, wi):
+    """``f_imp`` where the mask allows it."""
+    if _mask(D, i, X, wf, wi) & MASK_ELEMENT:
+        _ol_constrain(D, i, X, U, slot, record, wf, wi)
+
+
+@njit(**KW)
+def sample_density(X, wf, wi, out):
+    """``out[i]`` = Z_n at the points ``X`` ``[d, m]`` (m) from the data's table or polynomial
+    (``emps wallfit``; not a pass of the step)."""
+    D = X.shape[0]
+    for i in range(X.shape[1]):
+        out[i] = _ol_density(D, i, X, wf, wi)

@@ -24,12 +24,21 @@ import numpy as np
 from numba import njit
 
 
+def _weight(r, re):
+    return re / r - 1.0
+
+
+#: eq 4, ``w(r) = re/r - 1`` (dimensionless; r, re in m), the formula inside the support
+#: ``0 < r < re``: callers mask it with ``in_support`` (a select, not a branch, so that the pair
+#: loops vectorise). Compiled (inlined) for the passes; ``weight_np`` is the same formula on arrays.
+weight = njit(inline="always", cache=True)(_weight)
+weight_np = _weight
+
+
 @njit(inline="always", cache=True)
-def weight(r, re):
-    """E-MPS weight (eq 4): ``w(r) = re/r - 1`` for ``0 < r < re``, else 0. r, re in m."""
-    if r < re and r > 0.0:
-        return re / r - 1.0
-    return 0.0
+def in_support(r2, re2):
+    """Is a pair at squared distance ``r2`` (m^2) inside the support ``0 < r < re`` (``re2`` = re^2)?"""
+    return (r2 < re2) & (r2 > 0.0)
 
 
 def lattice_offsets(radius: float, dim: int) -> np.ndarray:
@@ -55,7 +64,7 @@ class LatticeConstants:
     def compute(cls, radius: float, dim: int) -> "LatticeConstants":
         pts = lattice_offsets(radius, dim)
         r = np.sqrt((pts**2).sum(axis=1))
-        w = radius / r - 1.0
+        w = weight_np(r, radius)
         n0 = float(w.sum())
         return cls(radius, dim, n0, float((w * r**2).sum() / n0), float((radius / r).sum()))
 

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..geometry import cells, tank_shell
-from .lattice import box_difference, index_boxes_to_faces
+from emps.case.geometry import cells, tank_shell
+from emps.walls.one_layer.lattice import box_difference, index_boxes_to_faces
 
 
 @dataclass(frozen=True)

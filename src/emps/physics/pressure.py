@@ -12,13 +12,24 @@ and never returns a negative pressure.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from typing import NamedTuple
 
-from .particles import OUT
+from numba import njit
 
 PRESSURE_MODELS: dict[str, type["PressureModel"]] = {}
 
 LINEAR, HYPERBOLIC = 0, 1
+
+
+class PressureParams(NamedTuple):
+    """The constants of a pressure model (``pressure_of``); the compiled step reads the same
+    names from its ``StepParams``."""
+
+    pressure_scale: float  #: Pa: rho c^2 (linear), A (hyperbolic)
+    n0: float  #: initial number density
+    n_surface: float  #: beta n0: below it a particle is on the free surface (P = 0)
+    n_fs: float  #: zero of the hyperbola, n_fs (hyperbolic; 0 for linear)
+    n_inf: float  #: pole of the hyperbola, n0 (1 + Delta) (hyperbolic; 0 for linear)
 
 
 def register(cls):
@@ -36,7 +47,7 @@ class PressureModel:
         self.c = c
         self.beta = cfg.surface_threshold
 
-    def kernel_params(self) -> np.ndarray:  # pragma: no cover - abstract
+    def kernel_params(self) -> PressureParams:  # pragma: no cover - abstract
         raise NotImplementedError
 
     @property
@@ -46,9 +57,9 @@ class PressureModel:
     def evaluate(self, n: np.ndarray) -> np.ndarray:
         """Reference implementation (numpy), same formula as the compiled kernel."""
         n = np.asarray(n, dtype=np.float64)
-        out = np.zeros_like(n)
-        pressure_kernel(n, np.zeros(n.shape, np.int8), out, n.size, self.code, self.kernel_params())
-        return out
+        out = np.zeros(n.size)
+        _evaluate(n.reshape(-1), self.code, self.kernel_params(), out)
+        return out.reshape(n.shape)
 
     def describe(self) -> dict:
         return {"model": self.name, "bulk_modulus_Pa": self.bulk_modulus}
@@ -64,7 +75,7 @@ class LinearPressure(PressureModel):
     code = LINEAR
 
     def kernel_params(self):
-        return np.array([self.rho * self.c**2, self.n0, self.beta * self.n0, 0.0, 0.0])
+        return PressureParams(self.rho * self.c**2, self.n0, self.beta * self.n0, 0.0, 0.0)
 
     @property
     def bulk_modulus(self):
@@ -103,7 +114,7 @@ class HyperbolicPressure(PressureModel):
         self.a = self.p0 / ((1.0 - self.n_fs / self.n_inf) * (1.0 + self.delta) / self.delta - 1.0)
 
     def kernel_params(self):
-        return np.array([self.a, self.n0, self.beta * self.n0, self.n_fs, self.n_inf])
+        return PressureParams(self.a, self.n0, self.beta * self.n0, self.n_fs, self.n_inf)
 
     @property
     def slope_at_n0(self):
@@ -121,14 +132,16 @@ class HyperbolicPressure(PressureModel):
 
 @njit(inline="always", cache=True)
 def pressure_of(n, code, prm):
-    """Pressure (Pa) of one particle of number density n; ``prm`` from ``kernel_params``."""
-    if n < prm[2]:  # free surface: n* < beta n0
+    """Pressure (Pa) of one particle of number density n (eq 12 or eq 18, clipped at 0; 0 on the
+    free surface, ``n < beta n0``); ``code`` the model's, ``prm`` its ``PressureParams`` (or any
+    record with the same names: the step's ``StepParams``)."""
+    if n < prm.n_surface:  # free surface: n* < beta n0
         return 0.0
-    n0 = prm[1]
+    n0 = prm.n0
     if code == LINEAR:
-        p = prm[0] * (n / n0 - 1.0)
+        p = prm.pressure_scale * (n / n0 - 1.0)
     else:
-        a, n_fs, n_inf = prm[0], prm[3], prm[4]
+        a, n_fs, n_inf = prm.pressure_scale, prm.n_fs, prm.n_inf
         if n < n0:
             p = a * ((n_inf - n_fs) / (n_inf - n) - 1.0)
         else:
@@ -136,11 +149,10 @@ def pressure_of(n, code, prm):
     return p if p > 0.0 else 0.0
 
 
-@njit(parallel=True, cache=True)
-def pressure_kernel(n, kind, out, n_count, code, prm):
-    """``out[i] = P(n[i])`` for ``i < n_count`` (0 for particles that are OUT)."""
-    for i in prange(n_count):
-        out[i] = 0.0 if kind[i] == OUT else pressure_of(n[i], code, prm)
+@njit(cache=True)
+def _evaluate(n, code, prm, out):
+    for i in range(n.size):
+        out[i] = pressure_of(n[i], code, prm)
 
 
 def make_pressure_model(cfg, n0: float, rho: float, c: float) -> PressureModel:

@@ -32,7 +32,7 @@ def fluid_particles(case) -> np.ndarray:
     ``round(max / l0)``; a block starting at 0 fills ``cells(max, l0)`` cells as before) and
     clipped to the tank as re-meshed, so that fluid never overlaps the tank's wall particles
     when the tank's size is not a multiple of l0 (a column at the far end of the MARIN tank)."""
-    from .walls.obstacles import obstacle_boxes, outside_obstacles
+    from emps.walls.obstacles import obstacle_boxes, outside_obstacles
 
     l0 = case.resolution.l0
     n_tank = [cells(t, l0) for t in case.geometry.tank]
@@ -44,7 +44,7 @@ def fluid_particles(case) -> np.ndarray:
     x = np.concatenate(blocks)
     x = x[outside_obstacles(x, obstacle_boxes(case), l0)]
     if len(x) == 0:
-        from .config import CaseError
+        from emps.case.schema import CaseError
 
         raise CaseError("key 'geometry.fluid': every fluid particle lies inside an obstacle (geometry.obstacles)")
     # blocks that touch or overlap must not duplicate particles

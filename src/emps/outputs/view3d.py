@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..particles import DUMMY, FLUID, WALL  # noqa: E402
+from emps.particles import DUMMY, FLUID, WALL  # noqa: E402
 
 
 def _box_edges(lo, hi):

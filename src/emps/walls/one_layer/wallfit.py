@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..particles import FLUID
+from emps.particles import FLUID
 
 #: relative errors are taken over samples with Z at least this fraction of n0 (Z -> 0 at the band's edge)
 REL_FLOOR = 0.01
@@ -149,20 +149,14 @@ def classify(geometry, x: np.ndarray, band: float, dim: int) -> tuple[np.ndarray
 
 
 def exact_density(model, x: np.ndarray) -> np.ndarray:
-    """Z_n of the exact table at points ``x`` (compiled kernel of the one-layer wall)."""
-    from .one_layer import P_POLY, wall_density_kernel
+    """Z_n of the exact table at points ``x`` ``[m, d]`` (the one-layer wall's compiled terms)."""
+    from emps.case.params import RunParameters
+    from emps.walls.one_layer.terms import sample_density
 
-    terms = model._table_terms()
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    kind = np.full(len(x), FLUID, np.int8)
-    vals = np.zeros((len(x), terms["table"].shape[1]))
-    near = np.zeros(len(x), np.int8)
+    params = RunParameters.from_case(model.case, model.total_layers)
+    wf, wi, _, _ = model.pack(model.wall_data(params, exact=True), 0)
     out = np.zeros(len(x))
-    prm = terms["prm"].copy()
-    prm[P_POLY] = 0.0
-    wall_density_kernel(x, kind, len(x), terms["boxes"], terms["dens_only"], terms["table"], terms["tab"],
-                        terms["planes"], terms["edges"], terms["counts"], prm, np.zeros((0, 3), np.int64),
-                        np.zeros((3, 20)), vals, near, out)
+    sample_density(np.ascontiguousarray(np.asarray(x, dtype=np.float64).T), wf, wi, out)
     return out
 
 
@@ -193,8 +187,8 @@ def samples_from_exact(model, n: int = 6000, seed: int = 0) -> dict[int, tuple[n
 
 def polynomial_for(model) -> WallPolynomial:
     """The polynomials of a one-layer run: from ``wall.polynomial_file``, else fitted to the exact sums."""
-    from ..config import CaseError
-    from ..kernel import initial_number_density
+    from emps.case.schema import CaseError
+    from emps.physics.kernel import initial_number_density
 
     case = model.case
     n0 = initial_number_density(case.kernel.radius_density, model.dim)
@@ -223,9 +217,9 @@ def samples_from_run(case, t_end: float, every: int, progress=None):
     (a KD-tree over the removed layers). Returns ``(samples, points, z, model)``."""
     from scipy.spatial import cKDTree
 
-    from ..config import load_case
-    from ..simulation import Simulation
-    from .one_layer import OneLayerWall
+    from emps.case.schema import load_case
+    from emps.runtime.simulation import Simulation
+    from emps.walls.one_layer.model import OneLayerWall
 
     data = case.model_dump(mode="json")
     data["wall"]["model"] = "particles"
@@ -238,10 +232,9 @@ def samples_from_run(case, t_end: float, every: int, progress=None):
     removed = one.geometry.virtual_points()
     tree = cKDTree(removed)
     p = multi.particles
-    multi.neighbours.build(p.x, p.kind)
     pts = []
     while multi.t < t_end * (1 - 1e-12):
-        multi.step(min(multi.timestep(multi.umax), t_end - multi.t))
+        multi.advance_engine(t_end, max_steps=every)
         multi.check()
         if multi.steps % every == 0:
             xf = p.x[: p.n_fluid][p.kind[: p.n_fluid] == FLUID]
@@ -265,9 +258,9 @@ def wallfit_command(args) -> int:
     """``emps wallfit``: see the module docstring. Returns the exit code."""
     import sys
 
-    from ..config import CaseError, load_case
-    from ..kernel import initial_number_density
-    from ..simulation import RunUnstable
+    from emps.case.schema import CaseError, load_case
+    from emps.physics.kernel import initial_number_density
+    from emps.runtime.simulation import RunUnstable
 
     case = load_case(args.case, args.overrides)
     t_end = args.time if args.time is not None else min(case.time.end, 1.0)
@@ -305,7 +298,7 @@ def wallfit_command(args) -> int:
     for kk in range(1, d + 1):
         if kk not in poly.coefs:
             print(f"  {names[kk]}: too few samples to fit ({len(samples.get(kk, ([], []))[1])})")
-    from ..io.files import write_json
+    from emps.outputs.files import write_json
 
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, poly.to_json())

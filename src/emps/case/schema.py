@@ -15,8 +15,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .operators import GRADIENT_MODELS, LAPLACIAN_MODELS
-from .pressure import PRESSURE_MODELS
+from emps.physics.operators import GRADIENT_MODELS, LAPLACIAN_MODELS
+from emps.physics.pressure import PRESSURE_MODELS
 
 
 class CaseError(ValueError):

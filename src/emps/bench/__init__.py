@@ -33,7 +33,7 @@ THREADS = (1, 2)
 
 
 def _case(l0: float, radius: float, wall: str, case: str = "dambreak"):
-    from .config import load_case, read_case_dict
+    from emps.case.schema import load_case, read_case_dict
 
     data, _ = read_case_dict(case)
     data.pop("probes", None)
@@ -52,7 +52,7 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     import numba
 
     numba.set_num_threads(threads)
-    from .simulation import Simulation
+    from emps.runtime.simulation import Simulation
 
     case_name = case
     case = _case(l0, radius, wall, case_name)
@@ -61,16 +61,9 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
     compile_s = time.perf_counter() - t0
     tracemalloc.start()  # from here: what one simulation of this size allocates
     sim = Simulation(case)
-    if sim.engine is not None:
-        def advance(n):
-            sim.advance_engine(math.inf, max_steps=n)
-    else:  # a wall model without engine terms: the reference step, as `emps run` would use it
-        sim.neighbours.build(sim.particles.x, sim.particles.kind)
 
-        def advance(n):
-            for _ in range(n):
-                sim.step(sim.timestep(sim.umax))
-                sim.check()
+    def advance(n):
+        sim.advance_engine(math.inf, max_steps=n)
     advance(warmup)
     b0 = sim.list_builds[0]
     t0, c0 = time.perf_counter(), time.process_time()
@@ -87,7 +80,7 @@ def run_one(l0: float, radius: float, wall: str, threads: int, steps: int, warmu
             "loop_s": loop_s, "compile_s": compile_s, "particle_steps_per_s": n * steps / loop_s,
             "ns_per_particle_step": loop_s / (n * steps) * 1e9, "cpu_s": cpu_s,
             "cpu_ns_per_particle_step": cpu_s / (n * steps) * 1e9, "rebuilds": sim.list_builds[0] - b0,
-            "early_rebuilds": sim.list_builds[1], "engine": sim.engine is not None, "peak_rss_MB": rss / 2**20,
+            "early_rebuilds": sim.list_builds[1], "peak_rss_MB": rss / 2**20,
             "emps_bytes_per_particle": peak / p.n_total, "t_end_s": sim.t}
 
 
@@ -139,7 +132,7 @@ def _host_line(h: dict | None, when: str) -> str:
 
 
 def default_walls() -> list[str]:
-    from .config import WALL_MODELS
+    from emps.case.schema import WALL_MODELS
 
     return list(WALL_MODELS)
 
@@ -214,7 +207,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def validate(args) -> None:
-    from .config import WALL_MODELS, CaseError
+    from emps.case.schema import WALL_MODELS, CaseError
 
     if args.sizes is None:
         args.sizes = list(SIZES_3D if args.case == "dambreak3d" else SIZES)
@@ -297,7 +290,7 @@ def main(argv=None) -> int:
     add_arguments(ap)
     args = ap.parse_args(argv)
     if args.host_check:
-        from .hostcheck import efficiency
+        from emps.bench.hostcheck import efficiency
 
         print(json.dumps(efficiency(args.host_check)))
         return 0
@@ -306,7 +299,7 @@ def main(argv=None) -> int:
         print(json.dumps(run_one(c["l0"], c["radius"], c["wall"], c["threads"], c["steps"], c["warmup"],
                                  c.get("case", "dambreak"))))
         return 0
-    from .config import CaseError
+    from emps.case.schema import CaseError
 
     try:
         return main_bench(args)
@@ -314,6 +307,3 @@ def main(argv=None) -> int:
         sys.stderr.write(f"emps: error: {e}\n")
         return 2
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())

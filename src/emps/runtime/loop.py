@@ -28,16 +28,17 @@ from typing import TYPE_CHECKING
 import numba
 import numpy as np
 
-from . import __version__, checkpoint
-from .config import resolved
-from .interrupt import StopRequest
-from .io.files import CsvWriter, LineWriter, write_json
-from .io.snapshots import SnapshotWriter
-from .io.vtu import PvdWriter
-from .particles import OUT
+from emps import __version__
+from emps.runtime import checkpoint
+from emps.case.schema import resolved
+from emps.runtime.interrupt import StopRequest
+from emps.outputs.files import CsvWriter, LineWriter, write_json
+from emps.outputs.snapshots import SnapshotWriter
+from emps.outputs.vtu import PvdWriter
+from emps.particles import OUT
 
 if TYPE_CHECKING:
-    from .simulation import RunResult
+    from emps.runtime.simulation import RunResult
 
 
 class OutputFailed(RuntimeError):
@@ -66,7 +67,7 @@ class RunLoop:
         self.t_end, self.max_steps = case.time.end, case.time.max_steps
         p = sim.particles
         fluid_top = p.x[: p.n_fluid, -1].max() + 0.5 * sim.l0 if p.n_fluid else sim.l0
-        self.pmax = case.fluid.density * float(np.linalg.norm(sim.g)) * fluid_top
+        self.pmax = case.fluid.density * float(np.linalg.norm(sim.params.g)) * fluid_top
         self.writers: list = []
         self.snaps = SnapshotWriter(sim.l0, self.pmax, case.case.name,  # one figure for all pictures
                                     [(b.min, b.max) for b in case.geometry.obstacles])
@@ -82,8 +83,6 @@ class RunLoop:
         compile_s = sim.compile()
         if resume is None:
             checkpoint.clear(out)
-            if sim.engine is None:  # the engine builds its lists (and re-sorts the fluid) itself
-                sim.neighbours.build(p.x, p.kind)
             p.number_density[: p.n_fluid] = sim._initial_density()
             self.loop = checkpoint.LoopState(counts={k: 0 for k in self.events})
         else:
@@ -177,23 +176,7 @@ class RunLoop:
         self.emit(self.due())  # the outputs at t = 0, or those a failed write left pending
         steps0, c0 = sim.steps, time.perf_counter()
         self._t_bar = sim.t  # simulated time the progress bar has shown
-        if sim.engine is not None and "step" not in vars(sim):  # (a test may hook ``step``: then one at a time)
-            return self._engine_steps(bar, steps0, c0)
-        while self._running() and self.stop.signum is None:
-            dt = sim.timestep(sim.umax)
-            nxt = min([loop.counts[k] * events[k] for k in events] + [self.t_end])
-            clamped = sim.t + dt >= nxt * (1 - 1e-12)
-            if clamped:
-                dt = nxt - sim.t
-            sim.step(dt)
-            loop.dt_min, loop.dt_max = min(loop.dt_min, dt), max(loop.dt_max, dt)
-            if clamped:
-                sim.t = nxt
-            try:
-                sim.check()
-            finally:
-                self.log_out()
-            self._after_advance(bar, steps0, c0)
+        self._engine_steps(bar, steps0, c0)
 
     def _after_advance(self, bar, steps0, c0) -> None:
         """After a step (or an engine call): the outputs that are due, the progress bar, a
@@ -234,7 +217,7 @@ class RunLoop:
             self._after_advance(bar, steps0, c0)
 
     def run(self) -> RunResult:
-        from .simulation import RunUnstable
+        from emps.runtime.simulation import RunUnstable
 
         sim, case, out = self.sim, self.sim.case, self.out
         resume = getattr(sim, "_resume", None)
@@ -313,9 +296,10 @@ class RunLoop:
         return self._finish(status, message, files)
 
     def _finish(self, status: str, message: str, files) -> RunResult:
-        from .simulation import RunResult
+        from emps.runtime.simulation import RunResult
 
         sim, case, p, loop, out = self.sim, self.sim.case, self.sim.particles, self.loop, self.out
+        prm = sim.params
         n_part = p.n_total - p.n_out
         summary = {
             "case": case.case.name, "dim": case.case.dim, "status": status, "message": message,
@@ -329,13 +313,12 @@ class RunLoop:
             "checkpoint": str(files[-1].relative_to(out)) if files else None,
             "resumed_at_steps": loop.resumed_at,
             "derived": {
-                "l0_m": sim.l0, "sound_speed_m_s": sim.sound_speed,
-                "n0_density": sim.c_n.n0, "n0_gradient": sim.c_g.n0, "n0_laplacian": sim.c_l.n0,
-                "lambda0_m2": sim.c_l.lambda0 * sim.l0**2,
-                "pressure": sim.pressure_model.describe(), "wall": sim.wall.describe(),
+                "l0_m": prm.l0, "sound_speed_m_s": prm.sound_speed,
+                "n0_density": prm.c_density.n0, "n0_gradient": prm.c_gradient.n0, "n0_laplacian": prm.c_laplacian.n0,
+                "lambda0_m2": prm.c_laplacian.lambda0 * prm.l0**2,
+                "pressure": prm.pressure_model.describe(), "wall": sim.wall.describe(),
                 "neighbour_builds": sim.list_builds[0], "neighbour_early_builds": sim.list_builds[1],
-                "engine": sim.engine is not None,
-                "max_velocity_bound_m_s": sim.max_velocity,
+                "max_velocity_bound_m_s": prm.max_velocity,
             },
             "particles_out": sim.out_log,
             "parameters": resolved(case),

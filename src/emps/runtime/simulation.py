@@ -1,0 +1,261 @@
+"""One run of a case: set-up, the time loop, outputs and the summary. The one way through emps.
+
+    sim = Simulation(load_case("dambreak", {"time.end": 0.5}))
+    result = sim.run("runs/dambreak")
+    result.probes["front"]      # numpy array, m
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from emps.case.geometry import fluid_particles
+from emps.case.params import RunParameters
+from emps.case.schema import Case
+from emps.outputs.probes import ProbeSet
+from emps.particles import FLUID, Particles
+from emps.stepper.driver import J_CLAMPED, J_NACT, J_STEPS, LEFT_DOMAIN, S_T, S_UMAX, UNSTABLE
+from emps.stepper.engine import Engine
+from emps.walls import WALL_MODELS
+
+
+class RunUnstable(RuntimeError):
+    """The run went unstable; the message says what and where."""
+
+
+@dataclass
+class RunResult:
+    summary: dict
+    probes: dict[str, np.ndarray] = field(default_factory=dict)
+    out: Path | None = None
+
+    @property
+    def status(self) -> str:
+        return self.summary["status"]
+
+    @property
+    def exit_code(self) -> int:
+        """The CLI's exit code for this run: 0 completed, 1 unstable or failed, 130/143 interrupted."""
+        from emps.runtime.interrupt import EXIT_CODES
+
+        status = self.summary["status"]
+        if status == "completed":
+            return 0
+        if status == "interrupted":
+            import signal
+
+            return EXIT_CODES.get(getattr(signal, self.summary.get("signal") or "SIGINT"), 130)
+        return 1
+
+
+class Simulation:
+    """Particles, parameters, wall model, probes and stepper of one case, ready to run.
+
+    ``params`` (``emps.case.params.RunParameters``) holds every derived constant of the run;
+    ``engine`` (``emps.stepper.engine.Engine``) is the stepper."""
+
+    def __init__(self, case: Case):
+        from emps.runtime.resources import check_memory
+
+        check_memory(case)  # refuse a case too big for the machine before any array exists
+        self.case = case
+        self.wall = WALL_MODELS[case.wall.model](case)
+        wall_x, dummy_x = self.wall.build()
+        self.particles = Particles.from_blocks(fluid_particles(case), wall_x, dummy_x)
+        self.params = RunParameters.from_case(case, self.wall.total_layers)
+        self.l0 = self.params.l0
+        self.probes = ProbeSet(case, self.params.re_gradient)
+        self.out_log: list[dict] = []
+        self.engine = Engine(self.particles, self.params, self.wall)
+
+    # time, step count and largest speed live in the engine's state
+    @property
+    def t(self) -> float:
+        return self.engine.t
+
+    @t.setter
+    def t(self, v: float) -> None:
+        self.engine.st[S_T] = v
+
+    @property
+    def steps(self) -> int:
+        return self.engine.steps
+
+    @steps.setter
+    def steps(self, v: int) -> None:
+        self.engine.si[J_STEPS] = v
+
+    @property
+    def umax(self) -> float:
+        return self.engine.umax
+
+    @umax.setter
+    def umax(self, v: float) -> None:
+        self.engine.st[S_UMAX] = v
+
+    @property
+    def list_builds(self) -> tuple[int, int]:
+        """(neighbour-list builds, early builds)."""
+        return self.engine.builds, self.engine.early_builds
+
+    # -- one step ---------------------------------------------------------------------------
+    def step(self, dt: float) -> float:
+        """Advance by dt (s); returns the largest fluid speed (m/s). Fluid particles that leave
+        the domain are taken out (and logged) at once."""
+        self.advance_engine(math.inf, max_steps=1, dt=dt, raise_unstable=False)
+        return self.umax
+
+    def advance_engine(self, t_stop: float, max_steps: int = 2**62, dt: float = 0.0, raise_unstable: bool = True) -> None:
+        """Run the engine to ``t_stop`` (or ``max_steps`` steps): particles that leave the domain
+        are logged and the lists rebuilt; an unstable run raises ``RunUnstable``. Compiled calls
+        are kept to about 2 million particle-steps each; ``self.stop`` (the run loop's signal
+        flag, if any) is looked at between calls, so that Ctrl-C is seen within a second."""
+        eng = self.engine
+        s0 = self.steps
+        chunk = max(1, 2_000_000 // max(1, self.particles.n_total))
+        while True:
+            left = max_steps - (self.steps - s0)
+            if left <= 0:
+                return
+            stop = getattr(self, "stop", None)
+            if stop is not None and stop.signum is not None and self.steps > s0:
+                return
+            reason = eng.advance(t_stop, max_steps=min(left, chunk), dt=dt)
+            if reason == UNSTABLE:
+                if raise_unstable:
+                    self.check()
+                return
+            if reason == LEFT_DOMAIN:
+                self._log_out(np.nonzero(eng.outflag[: eng.si[J_NACT]])[0])
+                eng.rebuild(early=True)
+            if eng.si[J_CLAMPED]:  # the last step was shortened to land on t_stop
+                return
+
+    def _log_out(self, gone) -> None:
+        p = self.particles
+        for i in gone:
+            self.out_log.append({"particle": int(p.ids[i]), "t": self.t, "step": self.steps,
+                                 "position": [float(v) for v in p.x[i]]})
+        if len(gone) and p.n_out > self.case.stability.max_out_fraction * p.n_fluid:
+            raise RunUnstable(f"{p.n_out} of {p.n_fluid} fluid particles left the domain (limit "
+                              f"{self.case.stability.max_out_fraction:.0%}); last: {self._describe_particle(int(gone[-1]), 'left the domain')}")
+
+    def compile(self) -> float:
+        """Compile (or load from cache) every kernel of this case on a throw-away copy; returns seconds."""
+        t0 = time.perf_counter()
+        self.probes.sample(self.particles)  # (read-only: the probes' compiled sums and cluster search)
+        scratch = Simulation(self.case)
+        scratch.advance_engine(math.inf, max_steps=2, dt=1e-9, raise_unstable=False)
+        scratch._initial_density()
+        return time.perf_counter() - t0
+
+    def check(self) -> None:
+        """Take out particles that left the domain; raise RunUnstable on NaN or runaway speed."""
+        p = self.particles
+        vmax = self.params.max_velocity
+        if not math.isfinite(self.umax) or self.umax > vmax:
+            speed = np.sqrt((p.u[: p.n_fluid] ** 2).sum(axis=1))
+            speed[p.kind[: p.n_fluid] != FLUID] = 0
+            bad = np.nonzero(~np.isfinite(speed) | (speed > vmax))[0]
+            i = int(bad[0]) if len(bad) else int(np.nanargmax(speed))
+            raise RunUnstable(self._describe_particle(i, "NaN velocity" if not math.isfinite(speed[i]) else
+                                                      f"speed {speed[i]:.3g} m/s above the bound {vmax:.3g} m/s"))
+        # the engine takes particles out itself; a NaN position is no way out
+        nf = p.n_fluid
+        bad = np.nonzero((p.kind[:nf] == FLUID) & ~np.isfinite(p.x[:nf]).all(axis=1))[0]
+        if len(bad):
+            raise RunUnstable(self._describe_particle(int(bad[0]), "NaN position"))
+
+    def _describe_particle(self, i: int, what: str) -> str:
+        """One line on fluid particle ``i``: step, time, place, what went wrong, its neighbourhood
+        (particles of each kind within re_n, the nearest one) and its pressure and number density."""
+        from emps.particles import KIND_NAMES, OUT
+
+        p = self.particles
+        x = p.x[i]
+        pos = ", ".join(f"{v:.4g}" for v in x)
+        head = f"step {self.steps} (t = {self.t:.5g} s): fluid particle {p.ids[i]} at ({pos}) m: {what}; "
+        tail = (f"pressure {p.pressure[i]:.4g} Pa, number density {p.number_density[i]:.4g} "
+                f"(n0 = {self.params.n0:.4g})")
+        if not np.all(np.isfinite(x)):
+            return head + "position not finite, no neighbourhood; " + tail
+        r = np.sqrt(((p.x - x) ** 2).sum(axis=1))
+        r[i] = np.inf
+        r[p.kind == OUT] = np.inf
+        r[~np.isfinite(r)] = np.inf
+        within = np.nonzero(r < self.params.re_density)[0]
+        kinds = np.bincount(p.kind[within], minlength=4)
+        counts = ", ".join(f"{kinds[k]} {KIND_NAMES[k]}" for k in range(3) if kinds[k])
+        j = int(np.argmin(r))
+        if math.isfinite(r[j]):
+            sj = float(np.sqrt((p.u[j] ** 2).sum()))
+            near = (f"nearest: {KIND_NAMES[int(p.kind[j])]} particle {p.ids[j]} at {r[j]:.3g} m "
+                    f"({r[j] / self.l0:.2f} l0) moving at {sj:.3g} m/s")
+        else:
+            near = "no other particle"
+        return head + f"{len(within)} particles within re ({counts or 'none'}), {near}; " + tail
+
+    # -- the run ----------------------------------------------------------------------------
+    @classmethod
+    def from_checkpoint(cls, folder: str | Path, case=None, overrides=None) -> "Simulation":
+        """A simulation that continues the run in ``folder`` from its newest checkpoint when run
+        (in the same folder). ``case`` and ``overrides`` may change only the keys listed in
+        ``checkpoint.RESUME_MAY_CHANGE`` (the end time, the checkpoint policy, the memory limit)."""
+        from emps.runtime import checkpoint
+
+        ck = checkpoint.latest(folder)
+        sim = cls(checkpoint.resume_case(ck, case, overrides))
+        sim._resume = ck
+        sim._resume_folder = Path(folder)
+        return sim
+
+    def run(self, out: str | Path | None = None, progress: bool = True) -> RunResult:
+        """Run to ``time.end`` (or ``time.max_steps``), writing outputs and checkpoints in ``out``
+        (default ``runs/<case name>``, or the resumed run's folder); see ``runloop``.
+
+        The summary's status is ``completed``, ``unstable`` (NaN, runaway speed, too many particles
+        out), ``interrupted`` (SIGINT/SIGTERM: the step is finished and checkpointed) or ``failed``
+        (an output could not be written, e.g. a full disk)."""
+        from emps.runtime.loop import RunLoop
+
+        if out is None:
+            out = getattr(self, "_resume_folder", None) or Path("runs") / self.case.case.name
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        return RunLoop(self, out, progress).run()
+
+    def _initial_density(self) -> np.ndarray:
+        return self.engine.number_density()
+
+
+def run(case, out=None, overrides=None, progress: bool = False) -> RunResult:
+    """Load a case (built-in name, path or Case), apply overrides, run it; see ``Simulation.run``."""
+    from emps.case.schema import load_case
+
+    if not isinstance(case, Case):
+        case = load_case(case, overrides)
+    elif overrides:
+        raise ValueError("overrides need a case name or path, not a loaded Case")
+    return Simulation(case).run(out, progress=progress)
+
+
+def resume(folder, overrides=None, progress: bool = False, case=None) -> RunResult:
+    """Continue the run in ``folder`` from its newest checkpoint; see ``Simulation.from_checkpoint``."""
+    return Simulation.from_checkpoint(folder, case, overrides).run(folder, progress=progress)
+
+
+def read_probes(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a run's ``probes.csv`` (or its folder) into arrays by column name."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "probes.csv"
+    with open(path, encoding="utf-8") as f:
+        names = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {n: data[:, k] for k, n in enumerate(names)}
+

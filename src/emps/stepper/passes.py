@@ -1,0 +1,227 @@
+"""The compiled passes of one E-MPS step: thin parallel loops over particles, gather-style (particle
+i writes only its own entries, so results are the same on 1 or N threads), that call the row
+functions of ``emps.physics`` and the wall model's per-particle terms (``emps.walls.hooks``).
+
+One step (docs/method.md, "Time step"; the driver ``emps.stepper.driver`` runs them):
+
+1. ``predict`` at x^k: the Laplacian of u, then u* and x* (eq 10-11) into the second buffer
+   (``X2``, ``U2``); the largest move since the last list build;
+2. ``density`` at x*: the number density (eq 5), the pressure P(n*) (``emps.physics.pressure``),
+   the too-close check and the collision velocity changes (Jacobi-style). The few particles that
+   collide are then moved and the density of every row that lists one is recomputed at x**
+   (``density_rows``): exactly a density pass after the collision pass, without a second full pass;
+3. ``walls``: wall-particle pressures from the fluid around them; ``smooth`` (``pressure.smoothing``);
+   ``pmin``, the neighbourhood minimum of P for the ``min`` and ``cmps`` gradients;
+4. ``correct`` at x**: the pressure gradient, u^{k+1} and x^{k+1} back into the first buffer,
+   the largest speed, out-of-domain particles, the largest move.
+
+Every pass takes the dimension ``D`` and the wall model's code ``W`` as compile-time constants
+(numba literals: the driver is specialised per (D, W), ``emps.stepper.engine.compiled``), so only
+the branch of the run's dimension and the terms of its wall model are compiled. ``prm`` is the
+run's ``StepParams`` (``emps.stepper.params``), read by name. Lists: ``nbr[i * stride + m]``,
+segments ``cnt[0, i]`` (fluid), ``cnt[1, i]`` (+ walls), ``cnt[2, i]`` (+ dummies)
+(``emps.neighbours``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from emps.physics.operators import GRAD_SUM, density_row, gradient_row, laplacian_row, minimum_row
+from emps.physics.pairs import carried_average, collision_row, smoothed_pressure
+from emps.physics.pressure import pressure_of
+from emps.walls.hooks import wall_collision, wall_constrain, wall_density, wall_gradient, wall_laplacian
+
+# Only reassociation (vectorised sums) and contraction (FMA): results depend on rounding only,
+# never on NaN/inf assumptions, and are the same on any number of threads (same code per row).
+FASTMATH = {"reassoc", "nsz", "contract"}
+KW = dict(cache=True, fastmath=FASTMATH, error_model="numpy")
+
+
+# -- 1. predict ------------------------------------------------------------------------------------
+@njit(inline="always", **KW)
+def _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi):
+    """u* = u + dt (nu lap u + g), x* = x + dt u* of fluid particle i (eq 10-11), then the wall
+    model's constraint; returns the squared move of x* since the last list build (m^2)."""
+    re = prm.re_laplacian
+    a = i * stride
+    s0, s1, s2 = laplacian_row(D, prm.laplacian_model, i, X, U, nbr, a, a + cnt[0, i], a + cnt[1, i], re, re * re)
+    w0, w1, w2 = wall_laplacian(W, D, i, X, U, wf, wi)
+    coef = prm.laplacian_coef
+    nu = prm.viscosity
+    lap = ((s0 + w0) * coef, (s1 + w1) * coef, (s2 + w2) * coef)
+    g = (prm.g0, prm.g1, prm.g2)
+    for k in range(D):
+        u = U[k, i] + dt * (nu * lap[k] + g[k])
+        U2[k, i] = u
+        X2[k, i] = X[k, i] + dt * u
+    wall_constrain(W, D, i, X2, U2, i, False, wf, wi)
+    disp = 0.0
+    for k in range(D):
+        dx = X2[k, i] - Xref[k, i]
+        disp += dx * dx
+    return disp
+
+
+@njit(parallel=True, **KW)
+def predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi):
+    """Pass 1 over the active fluid ``i < n_act``; returns the largest squared move of x* (m^2)."""
+    dmax = 0.0
+    for i in prange(n_act):
+        dmax = max(dmax, _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi))
+    return dmax
+
+
+# -- 2. density, pressure, collisions --------------------------------------------------------------
+@njit(inline="always", **KW)
+def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, collide):
+    """n_i (eq 5 plus the wall model's term), P_i = P(n_i); with ``collide`` the collision velocity
+    change of i into ``DU`` (``moved[i]`` = 1 if it collides). Returns 1 if i collides."""
+    re = prm.re_density
+    col = prm.collision_distance
+    c2 = col * col
+    a = i * stride
+    s, close = density_row(D, i, X, nbr, a, a + cnt[2, i], re, re * re, c2)
+    n = s + wall_density(W, D, i, X, wf, wi)
+    N[i] = n
+    P[i] = pressure_of(n, prm.pressure_model, prm)
+    if not collide:
+        return 0
+    hit = False
+    du0 = du1 = du2 = 0.0
+    if close > 0:
+        du0, du1, du2, hit = collision_row(D, i, X, U, nbr, a, a + cnt[0, i], a + cnt[2, i], c2, prm.restitution)
+    v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.restitution, wf, wi)
+    if whit:
+        du0 += v0
+        du1 += v1
+        du2 += v2
+        hit = True
+    DU[0, i] = du0
+    DU[1, i] = du1
+    if D > 2:
+        DU[2, i] = du2
+    moved[i] = 1 if hit else 0
+    return 1 if hit else 0
+
+
+@njit(parallel=True, **KW)
+def density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, wf, wi):
+    """Pass 2 at x*: n, P and the collision changes of every active fluid particle; returns the
+    number of particles that collide."""
+    hits = 0
+    for i in prange(n_act):
+        hits += _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, True)
+    return hits
+
+
+@njit(parallel=True, **KW)
+def density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi):
+    """n and P (no collision) of the particles ``rows[:n_rows]``."""
+    for r in prange(n_rows):
+        _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, False)
+
+
+@njit(**KW)
+def density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi):
+    """``density_rows`` without a parallel region (a handful of rows)."""
+    for r in range(n_rows):
+        _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, False)
+
+
+# -- 3. wall pressures, smoothing, neighbourhood minimum ---------------------------------------------
+@njit(parallel=True, **KW)
+def walls(D, X, P, nbr, cnt, stride, prm):
+    """Wall-particle pressures ``nf <= i < n_list``: the kernel average of the fluid pressures
+    around, carried hydrostatically (``physics.pairs.carried_average``)."""
+    re = prm.re_gradient
+    re2 = re * re
+    for i in prange(prm.n_fluid, prm.n_list):
+        a = i * stride
+        P[i] = carried_average(D, i, X, P, nbr, a, a + cnt[0, i], re, re2, prm.density, prm.g0, prm.g1, prm.g2,
+                               prm.floor)
+
+
+@njit(parallel=True, **KW)
+def smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm):
+    """Pressure smoothing of the active fluid (after the wall pressures): new values into ``PS``
+    first, so that every average reads the unsmoothed pressures."""
+    re = prm.re_gradient
+    re2 = re * re
+    for i in prange(n_act):
+        a = i * stride
+        PS[i] = smoothed_pressure(D, i, X, P, nbr, a, a + cnt[1, i], re, re2, prm.density, prm.g0, prm.g1, prm.g2,
+                                  prm.floor, prm.smoothing)
+    for i in prange(n_act):
+        P[i] = PS[i]
+
+
+@njit(parallel=True, **KW)
+def pmin(X, P, Pmin, nbr, cnt, stride, n_act, prm):
+    """``Pmin[i]`` = the neighbourhood minimum of P of the active fluid and the wall rows."""
+    nf, n_list = prm.n_fluid, prm.n_list
+    re = prm.re_gradient
+    n_rows = n_act + n_list - nf
+    for r in prange(n_rows):
+        i = np.int64(r) if r < n_act else np.int64(nf + r - n_act)
+        Pmin[i] = minimum_row(i, X, P, nbr, i * stride, i * stride + cnt[1, i], re * re)
+
+
+# -- 4. correct ------------------------------------------------------------------------------------
+@njit(inline="always", **KW)
+def _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi):
+    """u^{k+1} = u** - dt/rho grad P, x^{k+1} = x** + dt (u^{k+1} - u**) of fluid particle i, then
+    the wall model's constraint; returns (speed before the constraint, squared move since the
+    last build, 1 if outside the domain)."""
+    re = prm.re_gradient
+    a = i * stride
+    s0, s1, s2 = gradient_row(D, prm.gradient_model, i, X2, P, Pmin, nbr, a, a + cnt[1, i], re, re * re)
+    w0, w1, w2 = wall_gradient(W, D, i, X2, P, Pmin, prm.gradient_model, nbr, a + cnt[0, i], a + cnt[1, i], wf, wi)
+    coef = prm.gradient_coef
+    grad = ((s0 + w0) * coef, (s1 + w1) * coef, (s2 + w2) * coef)
+    rho = prm.density
+    speed2 = 0.0
+    for k in range(D):
+        du = -dt / rho * grad[k]
+        u = U2[k, i] + du
+        U[k, i] = u
+        X[k, i] = X2[k, i] + dt * du
+        speed2 += u * u
+    # the speed is the one before the wall constraint
+    wall_constrain(W, D, i, X, U, ids[i], True, wf, wi)
+    lo = (prm.lo0, prm.lo1, prm.lo2)
+    hi = (prm.hi0, prm.hi1, prm.hi2)
+    disp = 0.0
+    inside = True
+    for k in range(D):
+        x = X[k, i]
+        dx = x - Xref[k, i]
+        disp += dx * dx
+        if not (x >= lo[k] and x <= hi[k]):
+            inside = False
+    outflag[i] = 0 if inside else 1
+    return math.sqrt(speed2), disp, 0 if inside else 1
+
+
+@njit(parallel=True, **KW)
+def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi):
+    """Pass 4 at x**: returns (largest speed m/s, number of non-finite speeds, largest squared
+    move m^2, number of particles outside the domain, flagged in ``outflag``)."""
+    vmax = 0.0
+    bad = 0
+    dmax = 0.0
+    out = 0
+    for i in prange(n_act):
+        v, d, o = _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi)
+        vmax = max(vmax, v)
+        bad += 0 if v == v else 1
+        dmax = max(dmax, d)
+        out += o
+    return vmax, bad, dmax, out
+
+
+__all__ = ["predict", "density", "density_rows", "density_rows_serial", "walls", "smooth", "pmin", "correct",
+           "GRAD_SUM"]
