@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     ap.add_argument("sweep", help="a folder written by emps sweep hydrostatic")
     a = ap.parse_args(argv)
     from emps.validation import metrics as M
-    from emps.validation.cases import VALIDATORS
+    from emps.validation import VALIDATORS
     from emps.validation.rundata import RunData
 
     val = VALIDATORS["hydrostatic"]

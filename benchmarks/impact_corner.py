@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     nf = p.n_fluid
     _, height, g, rho = _column(case)
     rho_g_h = rho * g * height
-    n0 = sim.c_n.n0
+    n0 = sim.params.n0
     point, box = np.array(a.point), np.array(a.box)
     for t in sorted(a.times):
         sim.advance_engine(t)

@@ -1,13 +1,12 @@
 """The validation figures that every optimisation must keep: dam-break front against Martin &
-Moyce (RMS and bias in Z, ``emps.analysis.front_error``) and the hydrostatic p_A mean over 1-3 s
-(``emps.analysis.hydrostatic_error``), default settings, full runs (1.5 s and 3 s).
+Moyce (RMS and bias in Z, ``emps.validation.reference.front_error``) and the hydrostatic p_A mean
+over 1-3 s (``hydrostatic_error``), default settings, full runs (1.5 s and 3 s).
 
-    python benchmarks/validation_figures.py [--reference] [--perturb 1e-12] [--out runs/validation]
+    python benchmarks/validation_figures.py [--perturb 1e-12] [--out runs/validation]
 
-``--reference`` runs the reference step (``stepper``, one step per call, no re-sorting) instead of
-the fast engine. ``--perturb EPS`` moves every fluid particle by EPS m (x and y) before the start:
-the spread this causes measures how much the figures depend on rounding-level differences alone
-(these flows amplify them), against which engine-vs-reference differences are judged.
+``--perturb EPS`` moves every fluid particle by EPS m (x and y) before the start: the spread this
+causes measures how much the figures depend on rounding-level differences alone (these flows
+amplify them), against which a change that only reorders floating-point operations is judged.
 """
 
 from __future__ import annotations
@@ -20,7 +19,6 @@ from pathlib import Path
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reference", action="store_true")
     ap.add_argument("--perturb", type=float, default=0.0)
     ap.add_argument("--out", default="runs/validation")
     ap.add_argument("--cases", nargs="+", default=["dambreak", "hydrostatic"])
@@ -29,10 +27,10 @@ def main(argv=None) -> int:
     from emps.validation.reference import front_error, hydrostatic_error
 
     out = Path(a.out)
-    res = {"reference": a.reference, "perturb_m": a.perturb}
+    res = {"perturb_m": a.perturb}
     for name in a.cases:
         case = load_case(name, {"output.vtu": False, "output.snapshots": False})
-        sim = Simulation(case, engine=not a.reference)
+        sim = Simulation(case)
         if a.perturb:
             sim.particles.x[: sim.particles.n_fluid] += a.perturb
         t0 = time.perf_counter()

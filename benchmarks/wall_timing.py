@@ -2,15 +2,14 @@
 
 The hydrostatic tank and the dam break, at candidate-list (Verlet list) rebuild intervals 8, 12
 and 16, a fixed number of steps each (7500 in the report), no output. For each run: the time of
-the stepping loop (wall clock and CPU time of this process; compilation excluded; the fast engine, as `emps run`
-uses for both wall models, unless ``--reference``), the number of
+the stepping loop (wall clock and CPU time of this process; compilation excluded; many steps per
+compiled call, as `emps run`), the number of
 particles (fluid + wall + dummy) and the neighbour-list builds. The two wall models run one after
 the other for each interval, so that a change in the machine's load hits both alike; ``--repeat``
 keeps the fastest of several runs.
 
     python benchmarks/wall_timing.py                       # 7500 steps, intervals 8 12 16
     python benchmarks/wall_timing.py --threads 1 --repeat 2 --json runs/wall_timing.json
-    python benchmarks/wall_timing.py --reference           # the reference step instead of the engine
 
 Prints two markdown tables (one per case) for docs/results.md.
 """
@@ -29,23 +28,16 @@ from emps import Simulation, load_case
 MODELS = ("particles", "one-layer")
 
 
-def time_run(case: str, model: str, interval: int, steps: int, engine: bool = True) -> dict:
+def time_run(case: str, model: str, interval: int, steps: int) -> dict:
     sim = Simulation(load_case(case, {"wall.model": model, "neighbours.interval": interval,
-                                      "output.vtu": False, "output.snapshots": False}), engine=engine)
+                                      "output.vtu": False, "output.snapshots": False}))
     sim.compile()
     p = sim.particles
-    if sim.engine is None:
-        sim.neighbours.build(p.x, p.kind)
     w0, c0 = time.perf_counter(), time.process_time()
-    if sim.engine is not None:  # the fast engine: many steps per compiled call, as `emps run`
-        sim.advance_engine(float("inf"), max_steps=steps)
-    else:
-        for _ in range(steps):
-            sim.step(sim.timestep(sim.umax))
-            sim.check()
+    sim.advance_engine(float("inf"), max_steps=steps)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     return {"case": case, "model": model, "interval": interval, "steps": sim.steps, "wall_s": wall, "cpu_s": cpu,
-            "engine": sim.engine is not None, "particles": p.n_total, "fluid": p.n_fluid, "wall": p.n_wall,
+            "particles": p.n_total, "fluid": p.n_fluid, "wall": p.n_wall,
             "dummy": p.n_dummy, "builds": sim.list_builds[0], "t_end_s": sim.t, "n_out": p.n_out}
 
 
@@ -57,7 +49,6 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1, help="runs per configuration; the fastest is kept")
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     ap.add_argument("--json", help="also write every run to this JSON file")
-    ap.add_argument("--reference", action="store_true", help="time the reference step (stepper) instead of the engine")
     args = ap.parse_args(argv)
     if args.threads:
         numba.set_num_threads(args.threads)
@@ -67,7 +58,7 @@ def main(argv=None) -> int:
             best = {}
             for _ in range(args.repeat):
                 for model in MODELS:
-                    r = time_run(case, model, interval, args.steps, engine=not args.reference)
+                    r = time_run(case, model, interval, args.steps)
                     if model not in best or r["wall_s"] < best[model]["wall_s"]:
                         best[model] = r
             rows += [best[m] for m in MODELS]

@@ -192,20 +192,32 @@ def test_unstable_run_writes_last_outputs_and_a_final_checkpoint(tmp_path):
     assert speed.max() > 1.0  # the state that went over the bound is the one saved
 
 
+def _advance_then(sim, monkeypatch, at_step, act):
+    """Hook ``sim.advance_engine`` so that the run stops at step ``at_step`` and ``act()`` changes
+    the state there, as if the step had produced it."""
+    advance = sim.advance_engine
+
+    def hooked(t_stop, max_steps=2**62, **kw):
+        if sim.steps < at_step:
+            advance(t_stop, max_steps=min(max_steps, at_step - sim.steps), **kw)
+            if sim.steps == at_step:
+                act()
+        else:
+            advance(t_stop, max_steps=max_steps, **kw)
+
+    monkeypatch.setattr(sim, "advance_engine", hooked)
+
+
 def test_nan_stops_the_run_naming_step_particle_and_neighbourhood(tmp_path, monkeypatch):
     sim = emps.Simulation(emps.load_case("dambreak", SMALL))
-    step = sim.step
     slot = [40]
 
-    def step_with_nan(dt):  # particle 40 gets a NaN velocity at step 30
-        step(dt)
-        if sim.steps == 30:
-            slot[0] = sim.particles.slots_in_input_order()[40]  # the engine re-sorts the fluid
-            sim.particles.u[slot[0], 0] = np.nan
-            sim.umax = float("nan")  # what correct() returns when a speed is NaN
-        return sim.umax
+    def nan_velocity():  # particle 40 gets a NaN velocity at step 30
+        slot[0] = sim.particles.slots_in_input_order()[40]  # the stepper re-sorts the fluid
+        sim.particles.u[slot[0], 0] = np.nan
+        sim.umax = float("nan")  # what the corrector gives when a speed is NaN
 
-    monkeypatch.setattr(sim, "step", step_with_nan)
+    _advance_then(sim, monkeypatch, 30, nan_velocity)
     r = sim.run(tmp_path, progress=False)
     m = r.summary["message"]
     assert r.status == "unstable" and r.summary["steps"] == 30
@@ -219,15 +231,11 @@ def test_nan_stops_the_run_naming_step_particle_and_neighbourhood(tmp_path, monk
 
 def test_nan_position_is_unstable_not_a_particle_out(tmp_path, monkeypatch):
     sim = emps.Simulation(emps.load_case("dambreak", SMALL))
-    step = sim.step
 
-    def step_with_nan(dt):
-        umax = step(dt)
-        if sim.steps == 12:
-            sim.particles.x[sim.particles.slots_in_input_order()[7]] = np.nan  # the engine re-sorts the fluid
-        return umax
+    def nan_position():
+        sim.particles.x[sim.particles.slots_in_input_order()[7]] = np.nan  # the stepper re-sorts the fluid
 
-    monkeypatch.setattr(sim, "step", step_with_nan)
+    _advance_then(sim, monkeypatch, 12, nan_position)
     r = sim.run(tmp_path, progress=False)
     assert r.status == "unstable" and r.summary["n_out"] == 0
     assert r.summary["message"].startswith("step 12 (t = ") and "fluid particle 7 at (nan, nan) m: NaN position" in r.summary["message"]

@@ -1,179 +1,210 @@
-"""The fast engine against the reference step (``stepper``): same method, only rounding differs.
+"""The compiled engine against the NumPy oracle of the step (tests/oracle.py): same method, only
+rounding differs.
 
-The reference step (one compiled predict + correct per step, lists in input order) is the
-specification; the engine fuses its passes, re-sorts the fluid and runs many steps per call.
-Differences come only from the order of floating-point sums, so after one step they are at the
-level of the rounding of the largest terms (a few 1e-16 relative), and stay small over a few
-hundred steps of a flow that is not yet chaotic.
+The oracle is the specification (brute force over all pairs, serial, particle-major); the engine
+fuses its passes, re-sorts the fluid by cell, keeps padded Verlet lists and runs many steps per
+call. Both compute the same sums in a different order (the engine's vectorised, reassociated
+sums, neighbours in cell order, the wall segment of the Laplacian as -u_i sum w; the oracle's
+NumPy reductions), so one step agrees to the rounding of those sums, and a few hundred steps of a
+flow that is not yet chaotic stay within a few orders of magnitude of it.
+
+Tolerances (one step from the same state):
+
+- positions 1e-15 m: coordinates are <= 1 m (an ulp is 1.1e-16 m) and a step changes them by
+  ~1e-4 m, so the rounding of the increments is far below the rounding of x itself;
+- velocities 1e-12 of the largest speed: each component is a sum of ~50 pair terms plus gravity,
+  rounded to ~1e-16 relative each, with some cancellation (observed ~5e-16);
+- pressures 1e-11 of the largest pressure: P(n) is steep (dP/dn ~ 4e5 Pa per unit of n, n ~ 26),
+  so a rounding of n of ~3e-15 moves P by ~1e-9 Pa against P_max ~ 1e3 Pa (observed ~2e-14);
+- number density 1e-13 relative: a sum of ~50 positive terms (observed ~3e-16).
+
+A wrong constant, a missed pair or a wrong segment changes these by many orders of magnitude more
+(a missed neighbour at re/2 alone changes n by 1, 4 % of n0).
 """
 
 import json
+import math
 
 import numpy as np
 import pytest
 
-import emps
+import oracle
 from emps import Simulation, load_case
-from emps.stepper.engine import J_NMOVED
 from emps.outputs.vtu import read_vtu_points
 from emps.particles import FLUID, OUT
+from emps.stepper.driver import J_NMOVED, J_PHASE, S_DT
 
 COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False}
+X_TOL = 1e-15  # m
+U_TOL = 1e-12  # of the largest speed
+P_TOL = 1e-11  # of the largest pressure
+N_TOL = 1e-13  # relative
 
 
-def _pair(overrides, steps_before=0, ref=None):
-    """A reference and an engine simulation of the same case in the same state (input order)."""
-    case = load_case("dambreak", {**COARSE, **overrides})
-    if ref is None:
-        ref = Simulation(case, engine=False)
-        ref.neighbours.build(ref.particles.x, ref.particles.kind)
-    for _ in range(steps_before):
-        ref.step(ref.timestep(ref.umax))
-    eng = Simulation(case)
-    for a in ("x", "u"):
-        setattr(eng.particles, a, getattr(ref.particles, a))
-    eng.particles.kind[:] = ref.particles.kind
-    eng.particles.pressure[:] = ref.particles.pressure
-    eng.umax = ref.umax
-    return ref, eng
-
-
-def _colliding_pair(overrides):
-    """Advance the reference until the engine's next step has colliding particles."""
-    ref, eng = _pair(overrides, steps_before=280)
-    for _ in range(200):
-        trial = _pair(overrides, ref=ref)[1]
-        trial.step(ref.timestep(ref.umax))
-        if trial.engine.si[J_NMOVED] > 0:
-            return _pair(overrides, ref=ref)
-        ref.step(ref.timestep(ref.umax))
-    raise AssertionError("no collision found")
-
-
-def _in_input_order(sim):
-    o = sim.particles.slots_in_input_order()
+def _state(sim):
+    """x, u, kind (copies) in input order: the oracle's input."""
     p = sim.particles
-    return p.x[o], p.u[o], p.pressure[o], p.number_density[o]
+    o = p.slots_in_input_order()
+    return p.x[o].copy(), p.u[o].copy(), p.kind[o].copy()
 
 
-@pytest.mark.parametrize("overrides", [
-    {},
-    {"gradient.model": "min", "laplacian.model": "higher-order", "pressure.model": "linear"},
-    {"pressure.smoothing": 0.5},
-    {"gradient.model": "cmps", "kernel.radius_density": 3.5, "kernel.radius_gradient": 2.1,
-     "kernel.radius_laplacian": 2.1},
+def _compare(sim, ref, label=""):
+    """The engine's state after a step against the oracle's ``Step`` ``ref`` (input order)."""
+    p = sim.particles
+    o = p.slots_in_input_order()
+    nf, nl = p.n_fluid, p.n_list
+    fluid = ref.number_density[:nf] > 0
+    assert np.abs(p.x[o] - ref.x).max() < X_TOL, label
+    assert np.abs(p.u[o] - ref.u).max() < U_TOL * np.abs(ref.u).max(), label
+    # fluid and wall pressures (the walls' are the carried averages of the fluid's)
+    assert np.abs(p.pressure[o][:nl] - ref.pressure[:nl]).max() < P_TOL * ref.pressure.max(), label
+    assert ref.pressure[nf:nl].max() > 0, label  # wall pressures were really compared
+    n = p.number_density[o][:nf]
+    assert np.abs(n[fluid] - ref.number_density[:nf][fluid]).max() < N_TOL * ref.number_density.max(), label
+    assert sim.umax == pytest.approx(ref.umax, rel=U_TOL), label
+
+
+def _engine_collided(sim):
+    """Original indices of the particles the engine's last step moved by collisions."""
+    e = sim.engine
+    nf = sim.particles.n_fluid
+    return set(sim.particles.ids[np.nonzero(e.moved[:nf])[0]].tolist()) if e.si[J_NMOVED] else set()
+
+
+@pytest.mark.parametrize("overrides,need_collision", [
+    ({}, True),
+    ({"gradient.model": "min", "laplacian.model": "higher-order", "pressure.model": "linear"}, True),
+    ({"pressure.smoothing": 0.5}, False),
+    ({"gradient.model": "cmps", "kernel.radius_density": 3.5, "kernel.radius_gradient": 2.1,
+      "kernel.radius_laplacian": 2.1}, True),
 ])
-def test_one_step_equals_the_reference_step(overrides):
-    """From a state near step 300 of the coarse dam break (with colliding particles for the
-    default models), one engine step
-    gives the reference step's x, u, P and n* to rounding: positions to 1e-15 m, velocities and
-    pressures to 1e-12 of their largest value (the rounding of sums of ~50 terms of that size,
-    amplified by the steep pressure law: dP/dn ~ 4e5 Pa against n ~ 26)."""
-    ref, eng = _pair(overrides, steps_before=300) if overrides else _colliding_pair(overrides)
-    dt = ref.timestep(ref.umax)
-    ref.step(dt)
-    eng.step(dt)
-    assert eng.engine.si[J_NMOVED] > 0 or overrides
-    x, u, p, n = _in_input_order(eng)
-    q = ref.particles
-    nf = q.n_fluid
-    assert np.abs(x - q.x).max() < 1e-15
-    assert np.abs(u - q.u).max() < 1e-12 * np.abs(q.u).max()
-    assert np.abs(p - q.pressure).max() < 1e-11 * np.abs(q.pressure).max()
-    assert np.abs(n[:nf] - ref._nstar).max() < 1e-12 * ref._nstar.max()
-    assert eng.umax == pytest.approx(ref.umax, rel=1e-12)
+def test_one_step_equals_the_oracle(overrides, need_collision):
+    """From the engine's own state after 280 steps of the coarse dam break (the surge is about to
+    hit the far wall), the next step that has colliding particles (or step 400 if none does)
+    gives the oracle's x, u, P (fluid and wall), n and |u|max to rounding (module docstring),
+    the same colliding particles, and the time step of the rule. The last set has dummy
+    particles (re_n > re_grad = re_lap)."""
+    sim = Simulation(load_case("dambreak", {**COARSE, **overrides}))
+    sim.advance_engine(math.inf, max_steps=280)
+    prm = sim.params
+    for _ in range(120):
+        x, u, kind = _state(sim)
+        umax = sim.umax
+        sim.advance_engine(math.inf, max_steps=1)
+        if sim.engine.si[J_NMOVED] > 0:
+            break
+    assert sim.engine.si[J_NMOVED] > 0 or not need_collision
+    dt = float(sim.engine.st[S_DT])
+    assert dt == pytest.approx(oracle.time_step(prm, umax), rel=1e-15)  # the rule; umax is the engine's own
+    ref = oracle.step(x, u, kind, prm, dt)
+    _compare(sim, ref, str(overrides))
+    assert _engine_collided(sim) == set(np.nonzero(ref.collided)[0].tolist())
+    assert ref.collided.any() or not need_collision
+
+
+def test_many_steps_follow_the_oracle():
+    """300 steps from rest (through the first collisions near step 281 and ~25 list rebuilds with
+    fluid re-sorting), engine and oracle each choosing dt from their own |u|max: the flows agree to
+    1e-12 m and 1e-10 of the largest speed. Observed: 4e-16 m and 3e-14 m/s; rounding differences
+    grow slowly before the surge breaks, and the bound keeps three to four orders of margin while
+    any real difference of the method (1e-6 m after one step for a 1 % change of a coefficient)
+    is far above it."""
+    sim = Simulation(load_case("dambreak", COARSE))
+    x, u, kind = _state(sim)
+    ref, t = oracle.run(x, u, kind, sim.params, 300)
+    sim.advance_engine(math.inf, max_steps=300)
+    xe, ue, _ = _state(sim)
+    assert sim.steps == 300 and sim.t == pytest.approx(t, rel=1e-12)
+    assert np.abs(xe - ref.x).max() < 1e-12
+    assert np.abs(ue - ref.u).max() < 1e-10 * np.abs(ref.u).max()
+    assert sim.umax == pytest.approx(ref.umax, rel=1e-10)
+    assert ref.umax > 1.0  # the surge is running
+    assert sim.engine.builds > 20 and not np.array_equal(sim.particles.ids, np.arange(len(sim.particles.ids)))
 
 
 def test_collided_particles_get_the_density_at_their_moved_positions():
-    """The engine computes n* once before the collision treatment and recomputes it only around
-    the particles that collided: the result must equal a fresh number-density pass at the final
-    (post-collision) positions, for every particle."""
-    from emps.physics.operators import number_density
-    from emps.neighbours.verlet import build_verlet
-
-    ref, eng = _colliding_pair({})
-    e = eng.engine
-    while True:  # stop right after the density stage of a step in which particles collided
+    """The engine computes n once before the collision treatment and recomputes it only around
+    the particles that collided: paused right after that recomputation, every fluid particle's n
+    must equal a brute-force number density (eq 5, oracle) at the moved positions x** (engine's
+    second buffer). Rounding only: sums of ~50 positive terms, 1e-13 relative."""
+    sim = Simulation(load_case("dambreak", COARSE))
+    sim.advance_engine(math.inf, max_steps=275)
+    e = sim.engine
+    for _ in range(4 * 200):  # stop right after the density stage of a step in which particles collided
         e.advance(max_phases=1)
-        if e.si[2] == 2 and e.si[J_NMOVED] > 0:
-            e.advance(max_phases=1)
+        if e.si[J_PHASE] == 2 and e.si[J_NMOVED] > 0:
+            e.advance(max_phases=1)  # the recomputation around the moved particles
             break
-    X = e.X2
-    p = eng.particles
-    x = np.ascontiguousarray(X.T)
-    off, nbr = build_verlet(x, p.kind, p.n_list, e.r_list)
-    fresh = np.zeros(p.n_fluid)
-    number_density(x, p.kind, off, nbr, eng.re_n, p.n_fluid, fresh)
+    assert e.si[J_NMOVED] > 0 and e.si[J_PHASE] == 3
+    p = sim.particles
+    x = np.ascontiguousarray(e.X2.T)
+    fresh = oracle.number_density(x, p.kind, sim.params.re_density)
     act = p.kind[: p.n_fluid] == FLUID
-    assert e.si[J_NMOVED] > 0
-    np.testing.assert_allclose(p.number_density[: p.n_fluid][act], fresh[act], rtol=1e-13, atol=0)
+    # the collisions really changed some densities: x** differs from x* of the moved particles
+    moved = np.nonzero(e.moved[: p.n_fluid])[0]
+    assert len(moved) > 0 and np.abs(e.DU[:, moved]).max() > 0
+    np.testing.assert_allclose(p.number_density[: p.n_fluid][act], fresh[: p.n_fluid][act], rtol=1e-13, atol=0)
 
 
-def test_many_steps_follow_the_reference():
-    """400 steps (through the first collisions and many list rebuilds, with fluid re-sorting):
-    the flows agree to 1e-9 m (rounding differences grow, but slowly, before the surge breaks)."""
-    ref, eng = _pair({})
-    for _ in range(400):
-        ref.step(ref.timestep(ref.umax))
-    eng.engine.advance(max_steps=400)
-    x, u, _, _ = _in_input_order(eng)
-    assert eng.steps == 400 and eng.t == pytest.approx(ref.t, rel=1e-12)
-    assert np.abs(x - ref.particles.x).max() < 1e-9
-    assert eng.engine.builds > 30 and not np.array_equal(eng.particles.ids, np.arange(len(eng.particles.ids)))
-
-
-def test_outputs_are_in_input_order_and_runs_match(tmp_path):
-    """A run with re-sorting writes particles in their original order (VTU at t = 0 is the
-    initial lattice in input order) and its probes match the reference run's to rounding."""
-    over = {"time.end": 0.1, "output.vtu": True, "output.vtu_interval": 0.05, "output.snapshots": False}
-    a = emps.run("dambreak", out=tmp_path / "a", overrides={**COARSE, **over})
-    b = Simulation(load_case("dambreak", {**COARSE, **over}), engine=False).run(tmp_path / "b", progress=False)
-    first = Simulation(load_case("dambreak", COARSE), engine=False).particles
+def test_outputs_are_in_input_order(tmp_path):
+    """A run with re-sorting writes particles in their original order: the VTU at t = 0 is the
+    initial lattice in input order (bit for bit), the last one the final state mapped back
+    through ``ids`` (VTU stores float32 positions: 6e-8 m at 1 m)."""
+    over = {"time.end": 0.1, "output.vtu": True, "output.vtu_interval": 0.05}
+    case = load_case("dambreak", {**COARSE, **over})
+    first = Simulation(case).particles  # never stepped: slots are the input order
+    sim = Simulation(case)
+    res = sim.run(tmp_path / "a", progress=False)
+    assert res.status == "completed"
+    p = sim.particles
+    assert not np.array_equal(p.ids, np.arange(p.n_total))  # the fluid was re-sorted
     pts, fields = read_vtu_points(tmp_path / "a" / "vtu" / "particles_00000.vtu")
-    np.testing.assert_array_equal(pts[:, :2], first.x)
-    last_a, fa = read_vtu_points(tmp_path / "a" / "vtu" / "particles_00002.vtu")
-    last_b, fb = read_vtu_points(tmp_path / "b" / "vtu" / "particles_00002.vtu")
-    np.testing.assert_array_equal(fa["kind"], fb["kind"])
-    assert np.abs(last_a - last_b).max() < 1e-9
-    for k in ("front", "p_B", "p_C"):
-        np.testing.assert_allclose(a.probes[k], b.probes[k], rtol=1e-8, atol=1e-6)
+    np.testing.assert_array_equal(pts[:, :2], first.x.astype(pts.dtype))
+    np.testing.assert_array_equal(fields["kind"], first.kind)
+    last, fl = read_vtu_points(tmp_path / "a" / "vtu" / "particles_00002.vtu")
+    o = p.slots_in_input_order()
+    np.testing.assert_allclose(last[:, :2], p.x[o], atol=1e-7, rtol=0)
+    np.testing.assert_allclose(fl["pressure"], p.pressure[o], rtol=1e-6, atol=1e-3)
     s = json.loads((tmp_path / "a" / "summary.json").read_text())
-    assert s["steps"] == b.summary["steps"] and s["derived"]["neighbour_builds"] > 1
+    assert s["steps"] == sim.steps and s["derived"]["neighbour_builds"] > 1
 
 
 def test_particles_leaving_the_domain_are_taken_out_and_logged(tmp_path):
-    """Particles thrown upwards leave the domain: the engine marks them OUT, logs their original
-    index, keeps running without them, and agrees with the reference run on who left."""
+    """Three particles thrown upwards leave the domain (they reach 2 x the tank height, 0.96 m,
+    within ~0.06 s): the engine marks exactly them OUT, logs their original indices, and keeps
+    running without them to the end time."""
     case = load_case("dambreak", {**COARSE, "time.end": 0.12})
-    runs = []
-    for engine in (True, False):
-        sim = Simulation(case, engine=engine)
-        top = np.argsort(sim.particles.x[: sim.particles.n_fluid, 1])[-3:]
-        sim.particles.u[top, 1] = 12.0  # reaches 2 x tank height (0.96 m) within ~0.06 s
-        res = sim.run(tmp_path / str(engine), progress=False)
-        assert res.status == "completed" and res.summary["n_out"] == 3
-        runs.append(sorted(e["particle"] for e in res.summary["particles_out"]))
-        assert np.count_nonzero(sim.particles.kind == OUT) == 3
-    assert runs[0] == runs[1]
+    sim = Simulation(case)
+    top = np.argsort(sim.particles.x[: sim.particles.n_fluid, 1])[-3:]  # slots = input order before any step
+    sim.particles.u[top, 1] = 12.0
+    res = sim.run(tmp_path / "out", progress=False)
+    assert res.status == "completed" and res.summary["n_out"] == 3
+    assert sorted(e["particle"] for e in res.summary["particles_out"]) == sorted(top.tolist())
+    p = sim.particles
+    gone = p.ids[np.nonzero(p.kind == OUT)[0]]
+    assert sorted(gone.tolist()) == sorted(top.tolist())
+    assert sim.t == pytest.approx(0.12, rel=1e-12)
+    assert np.all(np.isfinite(p.x[p.kind == FLUID]))
 
 
 @pytest.mark.parametrize("smoothing", [0.0, 0.5])
-def test_three_dimensions_follow_the_reference(smoothing):
-    """A small 3D dam break (re = 2.1 l0: 2 wall layers): the engine's 3D code path gives the
-    reference's positions to rounding after 150 steps, and the lists are complete (also with the
-    pressure smoothing)."""
+def test_three_dimensions_follow_the_oracle(smoothing):
+    """A small 3D dam break (re = 2.1 l0: 2 wall layers, 200 fluid particles), the engine's 3D code
+    path: each of its first 60 steps, from the engine's own state, gives the oracle's step to
+    rounding (module docstring), while the column collapses (more and more moving neighbours,
+    several list rebuilds with re-sorting). Also with the pressure smoothing."""
     case = load_case({"case": {"name": "db3", "dim": 3}, "fluid": {"gravity": [0.0, 0.0, -9.8], "viscosity": 1e-3},
                       "pressure": {"smoothing": smoothing},
                       "resolution": {"l0": 0.03},
                       "kernel": {"radius_density": 2.1, "radius_gradient": 2.1, "radius_laplacian": 2.1},
-                      "geometry": {"tank": [0.6, 0.24, 0.45], "fluid": [{"min": [0, 0, 0], "max": [0.15, 0.24, 0.3]}]},
+                      "geometry": {"tank": [0.36, 0.15, 0.3], "fluid": [{"min": [0, 0, 0], "max": [0.15, 0.15, 0.24]}]},
                       "output": {"vtu": False, "snapshots": False}})
-    ref, eng = Simulation(case, engine=False), Simulation(case)
-    ref.neighbours.build(ref.particles.x, ref.particles.kind)
-    for _ in range(150):
-        ref.step(ref.timestep(ref.umax))
-    eng.engine.advance(max_steps=150)
-    x, u, _, _ = _in_input_order(eng)
-    assert ref.umax > 0.3  # the column is collapsing
-    assert np.abs(x - ref.particles.x).max() < 1e-12
-    assert eng.umax == pytest.approx(ref.umax, rel=1e-9)
+    sim = Simulation(case)
+    prm = sim.params
+    for k in range(60):
+        x, u, kind = _state(sim)
+        sim.advance_engine(math.inf, max_steps=1)
+        dt = float(sim.engine.st[S_DT])
+        _compare(sim, oracle.step(x, u, kind, prm, dt), f"step {k + 1}")
+    assert sim.umax > 0.25  # the column is collapsing
+    assert sim.engine.builds > 3 and not np.array_equal(sim.particles.ids, np.arange(sim.particles.n_total))

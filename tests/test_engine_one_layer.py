@@ -1,20 +1,26 @@
-"""The fast engine's one-layer wall (``walls/terms.py``, code 1) against the reference step's.
+"""The engine's one-layer wall (``walls/one_layer/terms.py``, code 1) in runs.
 
-The reference step (``stepper`` with the hooks of ``walls/one_layer.py``) is the specification.
-The engine evaluates the same terms per particle (removed layers' density at x**, Laplacian
-weight at x^k, pressure points at x**, ``f_imp`` after both position updates), re-sorts the fluid
-and sums the pairs in another order, so the two runs differ by rounding only: after a few
-hundred steps of a flow that is not yet chaotic, by far less than 1e-9 m (as the multi-layer
-wall in test_engine.py); through an impact, where rounding differences grow, still by orders of
-magnitude less than any term of the model (a missing or wrong wall term moves particles by
-millimetres within a few steps).
+The terms are evaluated per particle inside the engine's passes (removed layers' density at x**,
+Laplacian weight at x^k, pressure points at x**, ``f_imp`` after both position updates); the
+fluid is re-sorted by cell at list builds. These tests check what the engine computes against
+independent computations: the number density of a moving flow against numpy sums over the
+particles plus the removed layers' explicit lattice points (``wall.geometry.virtual_points()``)
+or the numpy polynomial; ``f_imp`` against its definition on hand-placed particles; and, through
+impacts, physical bounds (no particle past a wall it faces, no particle lost) and the consistency
+of the impermeability's diagnostics, kept by original particle index.
 """
 
 import numpy as np
 import pytest
+from numba import njit
+from scipy.spatial import cKDTree
 
 from emps import Simulation, load_case
+from emps.particles import OUT
+from emps.walls.one_layer import terms as T
+from emps.walls.one_layer.wallfit import classify
 
+ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 QUIET = {"output.vtu": False, "output.snapshots": False}
 COARSE = {"resolution.l0": 0.024, "wall.model": "one-layer", **QUIET}
 
@@ -29,25 +35,113 @@ def _column_3d(**over):
     return load_case(data, over)
 
 
-def _reference_and_engine(case, steps):
-    ref = Simulation(case, engine=False)
-    ref.neighbours.build(ref.particles.x, ref.particles.kind)
-    eng = Simulation(case)
-    assert eng.engine is not None  # the one-layer wall runs on the engine
-    for _ in range(steps):
-        ref.step(ref.timestep(ref.umax))
-        ref.check()
-    eng.advance_engine(np.inf, max_steps=steps)
-    # dt follows the largest speed, which differs by rounding: the times by 2e-11 after an impact
-    assert eng.steps == steps and eng.t == pytest.approx(ref.t, rel=1e-9)
-    return ref, eng
+def _input_order(sim):
+    """(positions [n, d], kinds [n]) in the original particle order."""
+    p = sim.particles
+    o = p.slots_in_input_order()
+    return p.x[o], p.kind[o]
 
 
-def _difference(ref, eng):
-    o = eng.particles.slots_in_input_order()
-    p, q = eng.particles, ref.particles
-    return (np.abs(p.x[o] - q.x).max(), np.abs(p.u[o] - q.u).max() / np.abs(q.u).max(),
-            np.abs(p.pressure[o] - q.pressure).max() / np.abs(q.pressure).max())
+def _engine_density(sim):
+    """The engine's number density of the fluid at the current positions, original order."""
+    n = sim._initial_density()
+    return n[sim.particles.slots_in_input_order()[: sim.particles.n_fluid]]
+
+
+def _pair_density(sim):
+    """Numpy: sum of w(r; re_n) at each fluid particle over every other particle in the run
+    (fluid and first-layer wall, none taken out), original order; 0 for a particle taken out."""
+    x, kind = _input_order(sim)
+    nf, re = sim.particles.n_fluid, sim.params.re_density
+    live = np.nonzero(kind != OUT)[0]
+    tree = cKDTree(x[live])
+    out = np.zeros(nf)
+    for i in range(nf):
+        if kind[i] == OUT:
+            continue
+        j = live[tree.query_ball_point(x[i], re)]
+        r = np.sqrt(((x[j] - x[i]) ** 2).sum(1))
+        r = r[(r > 0) & (r < re)]
+        out[i] = (re / r - 1).sum()
+    return out
+
+
+def _removed_density(sim, x):
+    """Numpy: Z_n at points x [m, d], the direct sum of w over the removed layers' explicit points,
+    and the bound on the table's interpolation error there (test_one_layer.py,
+    ``test_exact_sums_off_lattice``: (h^2/8) d sum_v 2 re/r_v^3 over the points near the cut-off
+    plus a kink term h sqrt(d)/4 / re per point whose cut-off sphere crosses the cell, l0 units)."""
+    vp = sim.wall.geometry.virtual_points()
+    l0, d = sim.l0, sim.params.dim
+    re = sim.params.re_density / l0
+    h = 1.0 / sim.wall.nodes_per_l0
+    cell = h * np.sqrt(d)
+    tree = cKDTree(vp / l0)
+    z, bound = np.zeros(len(x)), np.zeros(len(x))
+    for a, xi in enumerate(x / l0):
+        v = vp[tree.query_ball_point(xi, re + cell)] / l0
+        r = np.sqrt(((v - xi) ** 2).sum(1))
+        z[a] = (re / r[r < re] - 1).sum()
+        bound[a] = h * h / 8 * d * (2 * re / r**3).sum() + cell / 4 / re * np.count_nonzero(np.abs(r - re) < cell)
+    return z, bound
+
+
+def _polynomial_density(sim, x):
+    """Numpy: the fitted polynomial (eq 19, 21, three walls in 3D) at points x [m, d]."""
+    poly, d = sim.wall.polynomial, sim.params.dim
+    k, s = classify(sim.wall.geometry, x, sim.case.kernel.radius_density - 1.5, d)
+    z = np.zeros(len(x))
+    for kk in range(1, d + 1):
+        if (k == kk).any():
+            z[k == kk] = poly.evaluate(s[k == kk], kk)
+    return z
+
+
+def _check_density_against_direct_sums(sim):
+    """The engine's number density at the run's current positions = numpy pair sums over the
+    particles + the removed layers' Z (direct sum, within the table's interpolation bound; or the
+    numpy polynomial, to rounding). Returns how many fluid particles had a removed-layer share."""
+    x, kind = _input_order(sim)
+    nf, n0 = sim.particles.n_fluid, sim.params.n0
+    n_eng, pairs = _engine_density(sim), _pair_density(sim)
+    live = kind[:nf] != OUT
+    if sim.wall.density_function == "polynomial":
+        z = _polynomial_density(sim, x[:nf])
+        err = np.abs(n_eng - pairs - z)[live]
+        assert err.max() <= ROUNDING * n0, err.max()
+    else:
+        z, bound = _removed_density(sim, x[:nf])
+        err = np.abs(n_eng - pairs - z)[live]
+        assert np.all(err <= bound[live] + ROUNDING * n0), (err - bound[live]).max()
+    assert (z[live] > 0.01 * n0).sum() > 20  # many particles near walls: the term is exercised
+    return int((z[live] > 0).sum())
+
+
+def _check_inside_walls(sim):
+    """Every fluid particle is at least d_min (less rounding) on the fluid side of every wall
+    element it faces: the constraint is the last thing of each step."""
+    x, kind = _input_order(sim)
+    nf = sim.particles.n_fluid
+    xf = x[:nf][kind[:nf] != OUT]
+    s, facing = sim.wall.geometry.distances(xf)
+    dmin = sim.wall.min_distance
+    assert np.all(s[facing] >= dmin - 1e-12 * sim.l0), s[facing].min()
+
+
+def _check_diagnostics(sim):
+    """The impermeability's diagnostics by original index: a particle was stopped (contacts > 0)
+    exactly when its closest recorded approach is below d_min (both are recorded at the same
+    moment, after the corrector); the summary's numbers are those arrays'."""
+    w = sim.wall
+    dmin = w.min_distance
+    assert len(w.wall_min) == len(w.contacts) == sim.particles.n_fluid
+    assert np.array_equal(w.contacts > 0, w.wall_min < dmin)
+    d = w.describe()
+    assert d["impermeability_activations"] == int(w.contacts.sum())
+    assert d["particles_stopped_by_impermeability"] == int(np.count_nonzero(w.contacts))
+    assert d["closest_wall_approach_m"] == pytest.approx(float(w.wall_min.min()))
+    assert d["closest_wall_approach_m"] > 0  # no particle was ever found past a wall
+    return d
 
 
 @pytest.mark.parametrize("overrides", [
@@ -58,60 +152,120 @@ def _difference(ref, eng):
     {"gradient.model": "cmps", "kernel.radius_density": 3.5, "kernel.radius_gradient": 2.1,
      "kernel.radius_laplacian": 2.1},
 ])
-def test_engine_one_layer_follows_the_reference(overrides):
+def test_engine_one_layer_flow_density_is_the_direct_sum(overrides):
     """400 steps of the coarse dam break (the column's collapse along the floor and the left wall,
     its free surface beside the wall: the clipped pressure-point sum; list rebuilds and fluid
-    re-sorting): positions agree to 1e-9 m, velocities and pressures to 1e-8 relative (measured
-    1e-13 m, 2e-11 and 8e-11: rounding amplified by the steep pressure law over 400 steps)."""
-    ref, eng = _reference_and_engine(load_case("dambreak", {**COARSE, **overrides}), 400)
-    dx, du, dp = _difference(ref, eng)
-    assert dx < 1e-9 and du < 1e-8 and dp < 1e-8, (dx, du, dp)
+    re-sorting): the flow is moving and off the lattice, every particle is still inside the walls,
+    and the engine's number density there is the direct sum over the particles and the removed
+    layers (within the table's interpolation bound; the polynomial to rounding)."""
+    sim = Simulation(load_case("dambreak", {**COARSE, **overrides}))
+    sim.advance_engine(np.inf, max_steps=400)
+    sim.check()
+    assert sim.steps == 400 and sim.umax > 0.5 and sim.particles.n_out == 0
+    assert sim.list_builds[0] > 1  # re-sorted at least once after the first build
+    _check_inside_walls(sim)
+    _check_density_against_direct_sums(sim)
 
 
 def test_engine_one_layer_impact_and_diagnostics():
     """2500 steps of the coarse dam break, through the impact on the far wall, where the
-    impermeability acts (36 times, measured): the engine's activations and closest approach
-    (kept by original particle index, so summaries and checkpoints read them as before) are the
-    reference's, and the flows agree to 1e-5 m (measured 2e-7 m: rounding differences grow in the
-    splash; a wrong wall term gives millimetres)."""
-    ref, eng = _reference_and_engine(load_case("dambreak", COARSE), 2500)
-    dx, _, _ = _difference(ref, eng)
-    assert dx < 1e-5, dx
-    a, b = ref.wall.describe(), eng.wall.describe()
-    assert a["impermeability_activations"] > 10
-    # a rounding-level difference could at most flip one activation of a particle at d_min
-    assert abs(a["impermeability_activations"] - b["impermeability_activations"]) <= 1
-    assert b["closest_wall_approach_m"] == pytest.approx(a["closest_wall_approach_m"], abs=1e-9)
-    assert np.array_equal(ref.wall_terms.contacts > 0, eng.wall_terms.contacts > 0)
+    impermeability acts (36 times, measured; here > 10): no particle lost or past a wall, the
+    diagnostics consistent. And they are kept by original particle index: after one step (the
+    fluid already re-sorted by cell) exactly the particles that started within l0 of a wall they
+    face have a recorded approach, their starting distance to within 1e-3 l0 (a first step's
+    motion: measured 3e-5 l0, the fall g dt^2 is 2.4e-5 l0; rows are l0 apart)."""
+    sim = Simulation(load_case("dambreak", COARSE))
+    x0 = sim.particles.x[: sim.particles.n_fluid].copy()  # original order: no step taken yet
+    s0, facing = sim.wall.geometry.distances(x0)
+    s0 = np.where(facing & (np.abs(s0) < sim.l0), s0, np.inf).min(axis=1)
+    sim.advance_engine(np.inf, max_steps=1)
+    nf = sim.particles.n_fluid
+    assert not np.array_equal(sim.particles.ids[:nf], np.arange(nf))  # slots are not original indices
+    assert np.isfinite(s0).sum() > 20
+    assert np.array_equal(np.isfinite(sim.wall.wall_min), np.isfinite(s0))
+    fin = np.isfinite(s0)
+    np.testing.assert_allclose(sim.wall.wall_min[fin], s0[fin], rtol=0, atol=1e-3 * sim.l0)
+    sim.advance_engine(np.inf, max_steps=2499)
+    sim.check()
+    assert sim.particles.n_out == 0
+    _check_inside_walls(sim)
+    d = _check_diagnostics(sim)
+    assert d["impermeability_activations"] > 10
+
+
+@njit
+def _constrain_all(X, U, slots, record, wf, wi):
+    for i in range(X.shape[1]):
+        T.constrain(2, i, X, U, slots[i], record, wf, wi)
+
+
+def test_impermeability_by_its_definition():
+    """``f_imp`` on hand-placed particles in the 2D dam-break tank (floor y = 0, walls x = 0 and
+    x = L): a particle facing an element closer than d_min goes to d_min along the element's
+    normal and loses (1 + e) of its velocity towards it (a particle moving away keeps its
+    velocity); one in a corner is put back from both walls; one within l0 but beyond d_min, or
+    farther, is left alone. With ``record``, the activations and the closest approach before the
+    correction go to the particle's slot (its original index), not its column."""
+    sim = Simulation(load_case("dambreak", COARSE))
+    l0, e = sim.l0, sim.params.restitution
+    L = sim.wall.geometry_size[0]
+    dmin = sim.wall.min_distance
+    assert 0 < dmin < 0.5 * l0 and 0 < e < 1
+    #            x,             y,          u,    v     expected x, y,          u,           v        hits closest
+    cases = [(0.3, 0.1 * l0, 0.0, -2.0, 0.3, dmin, 0.0, 2.0 * e, 1, 0.1 * l0),   # onto the floor
+             (0.4, 0.2 * l0, 0.5, 1.0, 0.4, dmin, 0.5, 1.0, 1, 0.2 * l0),      # moving away: kept
+             (L - 0.05 * l0, 0.3, 3.0, 0.1, L - dmin, 0.3, -3.0 * e, 0.1, 1, 0.05 * l0),  # right wall
+             (0.1 * l0, 0.15 * l0, -1.0, -1.0, dmin, dmin, e, e, 2, 0.1 * l0),  # corner: both walls
+             (0.5, 0.8 * l0, 0.0, -1.0, 0.5, 0.8 * l0, 0.0, -1.0, 0, 0.8 * l0),  # within l0, > d_min
+             (0.5, 3.0 * l0, 0.0, -1.0, 0.5, 3.0 * l0, 0.0, -1.0, 0, np.inf)]  # out of reach
+    c = np.array(cases)
+    slots = np.array([4, 0, 5, 2, 1, 3], np.int64)  # columns are not slots
+    for record in (False, True):
+        wf, wi, wall_min, contacts = sim.wall.pack(sim.wall.wall_data(sim.params), len(c))
+        X = np.ascontiguousarray(c[:, :2].T)
+        U = np.ascontiguousarray(c[:, 2:4].T)
+        _constrain_all(X, U, slots, record, wf, wi)
+        np.testing.assert_allclose(X.T, c[:, 4:6], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(U.T, c[:, 6:8], rtol=0, atol=1e-14)
+        if record:
+            assert np.array_equal(contacts[slots], c[:, 8].astype(int))
+            np.testing.assert_allclose(wall_min[slots], c[:, 9], rtol=1e-12)
+        else:
+            assert not contacts.any() and np.all(np.isinf(wall_min))
 
 
 @pytest.mark.parametrize("steps,overrides", [(1500, {}), (300, {"wall.density_function": "polynomial"})])
 def test_engine_one_layer_3d(steps, overrides):
-    """3D (floor, side walls, their edges and corners; the three-wall polynomial): 1500 steps of a
-    collapsing column through its impact on the far wall (the impermeability acts 170 times,
-    measured) agree to 1e-9 m (measured 5e-13 m); the activations are the same."""
-    ref, eng = _reference_and_engine(_column_3d(**overrides), steps)
-    dx, du, dp = _difference(ref, eng)
-    assert dx < 1e-9 and du < 1e-8 and dp < 1e-8, (dx, du, dp)
-    a, b = ref.wall.describe(), eng.wall.describe()
-    assert a["impermeability_activations"] == b["impermeability_activations"]
+    """3D (floor, side walls, their edges and corners; the three-wall polynomial): a collapsing
+    column (1500 steps: through its impact on the far wall, where the impermeability acts, 170
+    times measured; here > 10) loses no particle, none is past a wall, the diagnostics are
+    consistent, and the engine's number density is the direct sum over the particles and the
+    removed layers (or the numpy polynomial) at the final positions."""
+    sim = Simulation(_column_3d(**overrides))
+    sim.advance_engine(np.inf, max_steps=steps)
+    sim.check()
+    assert sim.steps == steps and sim.particles.n_out == 0 and sim.umax > 0.3
+    _check_inside_walls(sim)
+    d = _check_diagnostics(sim)
     if not overrides:
-        assert a["impermeability_activations"] > 10
+        assert d["impermeability_activations"] > 10
+    _check_density_against_direct_sums(sim)
 
 
 def test_engine_initial_density_includes_the_removed_layers():
-    """The engine's number density at the initial lattice (the first output) equals the reference's,
-    removed layers included (they are ~20 % of n0 next to a wall)."""
-    case = load_case("dambreak", COARSE)
-    ref = Simulation(case, engine=False)
-    ref.neighbours.build(ref.particles.x, ref.particles.kind)
-    eng = Simulation(case)
-    nr, ne = ref._initial_density(), eng._initial_density()
-    o = eng.particles.slots_in_input_order()[: ref.particles.n_fluid]
-    np.testing.assert_allclose(ne[o], nr, rtol=1e-13, atol=0)
-    assert nr.min() < 0.9 * nr.max()  # free-surface particles; and the wall rows are covered:
-    wall_rows = ref.particles.x[: ref.particles.n_fluid, 0] < 0.02
-    assert nr[wall_rows].min() > 0.5 * nr.max()
+    """The engine's number density at the initial lattice (the first output) is the numpy sum
+    over the particles plus the removed layers' explicit points, to rounding (lattice positions
+    are table nodes); the removed layers give the particles next to a wall ~10 % of n0."""
+    sim = Simulation(load_case("dambreak", COARSE))
+    x, _ = _input_order(sim)
+    nf = sim.particles.n_fluid
+    n_eng, pairs = _engine_density(sim), _pair_density(sim)
+    z, _ = _removed_density(sim, x[:nf])
+    np.testing.assert_allclose(n_eng, pairs + z, rtol=1e-13, atol=0)
+    assert n_eng.min() < 0.9 * n_eng.max()  # free-surface particles; and the wall rows are covered:
+    wall_rows = x[:nf, 0] < 0.02
+    # (measured: Z >= 10.6 % of n0 in the first row, l0/2 from the wall)
+    assert n_eng[wall_rows].min() > 0.5 * n_eng.max() and z[wall_rows].min() > 0.08 * sim.params.n0
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -120,9 +274,6 @@ def test_near_wall_mask_is_conservative(dim):
     there: at random points over the whole tank and around it, wherever the exact reach tests
     (virtual box within the table reach, any or pressure-carrying; wall element within l0 while
     facing it) pass, the mask has the bit; and (2D) it does skip the tank's interior."""
-    from numba import njit
-
-    from emps.walls.one_layer import terms as T
 
     @njit
     def tests(X, wf, wi, out):

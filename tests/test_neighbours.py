@@ -1,92 +1,134 @@
-"""Verlet lists against brute force: on random clouds in 2D and 3D, and during a real run."""
+"""The engine's padded cell lists (``emps.neighbours.celllists``) against brute force
+(``oracle.brute_force_pairs``): exactly every pair within r_list at the positions of the last
+build, in its segment, in 2D and 3D, at t = 0 and after many rebuilds with re-sorting; and, at
+every stage of the step between rebuilds, every pair within the largest radius (the skin's
+guarantee).
+
+Lists are built at ``r2 < r_list^2`` in the engine and in NumPy from the same coordinates; a pair
+within 1e-12 relative of r_list (the lattice has pairs at exactly 4 l0 = r_list for re = 3.5 l0
+and skin 0.5 l0) may fall either way by rounding, so exactness is asserted outside that band."""
+
+import math
 
 import numpy as np
 import pytest
 
-import emps.runtime.simulation as simulation
-from emps import load_case
-from emps.neighbours.verlet import brute_force_pairs, build_verlet
-from emps.particles import FLUID, OUT
+from emps import Simulation, load_case
+from emps.particles import DUMMY, FLUID, OUT, WALL
+from emps.stepper.driver import J_NACT, J_NMOVED, J_PHASE, PAUSE, REBUILD
+from oracle import brute_force_pairs
+
+COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False}
+SMALL_SKIN = {**COARSE, "neighbours.interval": 40, "neighbours.skin": 0.2}
+CASE_3D = {"case": {"name": "db3", "dim": 3}, "fluid": {"gravity": [0.0, 0.0, -9.8], "viscosity": 1e-3},
+           "resolution": {"l0": 0.03},
+           "kernel": {"radius_density": 3.5, "radius_gradient": 2.1, "radius_laplacian": 2.1},
+           "geometry": {"tank": [0.36, 0.15, 0.3], "fluid": [{"min": [0, 0, 0], "max": [0.15, 0.15, 0.24]}]},
+           "output": {"vtu": False, "snapshots": False}}
+BAND = 1e-12
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_lists_equal_brute_force_on_random_cloud(dim):
-    rng = np.random.default_rng(dim)
-    x = rng.uniform(0, 1, (600 if dim == 2 else 900, dim))
-    kind = np.full(len(x), FLUID, np.int8)
-    kind[::37] = OUT  # OUT particles are neither listed nor neighbours
-    r = 0.11
-    off, nbr = build_verlet(x, kind, len(x), r)
-    ref = brute_force_pairs(x, kind, len(x), r)
-    for i in range(len(x)):
-        got = nbr[off[i]:off[i + 1]].tolist()
-        assert len(got) == len(set(got))
-        assert set(got) == ref[i]
-        assert got == sorted(got, key=lambda j: got.index(j))  # stable order
+def _rows(eng, i):
+    """Row i of the padded lists: (fluid, wall, dummy) segments."""
+    a = i * eng.stride
+    c0, c1, c2 = (int(eng.cnt[k, i]) for k in range(3))
+    row = eng.nbr[a:a + c2]
+    return row[:c0], row[c0:c1], row[c1:]
 
 
-SMALL_SKIN = {"time.end": 0.15, "neighbours.interval": 40, "neighbours.skin": 0.2,
-              "resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False}
+def _check_exact(sim):
+    """Every list against brute force at the build positions (fluid: ``Xref``; walls and dummies
+    never move): the fluid rows list every non-OUT particle within r_list, fluid rows' fluid /
+    wall / dummy neighbours in their segments; wall rows their fluid neighbours, and their wall
+    neighbours when the gradient needs P_min (``min``, ``cmps``). No duplicates, no OUT particle,
+    no particle beyond r_list."""
+    eng, p = sim.engine, sim.particles
+    nf, nl = p.n_fluid, p.n_list
+    x = p.x.copy()
+    x[:nf] = eng.Xref.T
+    kind = p.kind
+    r = eng.r_list
+    n_act = int(eng.si[J_NACT])
+    assert np.all(kind[:n_act] == FLUID) and np.all(kind[n_act:nf] == OUT)
+    live = np.nonzero(kind != OUT)[0]
+    rows = np.r_[np.arange(n_act), np.arange(nf, nl)]
+    inner = brute_force_pairs(x, r * (1 - BAND), rows, live)
+    outer = brute_force_pairs(x, r * (1 + BAND), rows, live)
+    wall_wall = sim.params.gradient_model != 0
+    checked = 0
+    for i, lo, hi in zip(rows, inner, outer):
+        segs = _rows(eng, i)
+        for seg, k in zip(segs, (FLUID, WALL, DUMMY)):
+            assert np.all(kind[seg] == k), f"row {i}: wrong kind in a segment"
+            if i >= nf and (k == DUMMY or (k == WALL and not wall_wall)):
+                assert len(seg) == 0, f"wall row {i} lists {k}"
+                continue
+            got = set(seg.tolist())
+            assert len(got) == len(seg), f"row {i}: duplicates"
+            assert {j for j in lo.tolist() if kind[j] == k} <= got, f"row {i}: pair within r_list missed"
+            assert got <= set(hi.tolist()), f"row {i}: a particle beyond r_list listed"
+            checked += len(seg)
+    for i in range(n_act, nf):  # OUT rows are empty
+        assert eng.cnt[2, i] == 0
+    return checked
 
 
-def test_lists_cover_every_pair_during_a_dam_break(monkeypatch):
-    """Reference step: every time a compiled pass runs, each pair within the largest radius at the
-    current positions must be in the lists (checked against brute force), with a small skin and a
-    long interval so that early rebuilds are exercised."""
-    case = load_case("dambreak", SMALL_SKIN)
-    sim = simulation.Simulation(case, engine=False)
-    radius = max(sim.re_n, sim.re_g, sim.re_l)
-    checked = {"n": 0}
+@pytest.mark.parametrize("case,over,steps", [
+    ("dambreak", {}, 0),
+    ("dambreak", {"gradient.model": "cmps", "kernel.radius_density": 3.5, "kernel.radius_gradient": 2.1,
+                  "kernel.radius_laplacian": 2.1}, 300),
+    ("dambreak", {}, 400),
+    (CASE_3D, {}, 0),
+    (CASE_3D, {"gradient.model": "min"}, 150),
+])
+def test_lists_equal_brute_force_within_r_list(case, over, steps):
+    """At t = 0 and after ``steps`` steps (many rebuilds, the fluid re-sorted by cell), in 2D and
+    3D, with and without dummy particles and wall-wall lists (cmps / min): the lists are exactly
+    the brute-force pairs within r_list at the build positions (outside the rounding band)."""
+    sim = Simulation(load_case(case, {**COARSE, **over} if case == "dambreak" else over))
+    if steps:
+        sim.advance_engine(math.inf, max_steps=steps)
+    else:
+        sim.engine.rebuild()
+    assert _check_exact(sim) > 0
+    if steps:
+        assert sim.engine.builds > 5 and not np.array_equal(sim.particles.ids, np.arange(sim.particles.n_total))
+    if sim.particles.n_dummy:
+        assert any(len(_rows(sim.engine, i)[2]) for i in range(sim.particles.n_fluid))
 
-    def verify(x, kind, off, nbr, n_list):
-        ref = brute_force_pairs(x, kind, n_list, radius)
-        for i in range(0, n_list, 7):
-            assert ref[i] <= set(nbr[off[i]:off[i + 1]].tolist()), f"pair missed for particle {i}"
-        checked["n"] += 1
 
-    real_predict, real_correct = simulation.predict, simulation.correct
-
-    def predict(x, u, kind, off, nbr, *a):
-        verify(x, kind, off, nbr, sim.particles.n_list)
-        return real_predict(x, u, kind, off, nbr, *a)
-
-    def correct(x, u, kind, off, nbr, *a):
-        verify(x, kind, off, nbr, sim.particles.n_list)
-        return real_correct(x, u, kind, off, nbr, *a)
-
-    monkeypatch.setattr(simulation, "predict", predict)
-    monkeypatch.setattr(simulation, "correct", correct)
-    sim.particles.u[: sim.particles.n_fluid] = 0.0
-    sim.neighbours.build(sim.particles.x, sim.particles.kind)
-    for _ in range(300):
-        sim.step(sim.timestep(sim.umax))
-    assert checked["n"] == 600
-    assert sim.neighbours.early_builds > 0  # the skin was too small for the interval: rebuilt early
+def test_particles_out_are_never_listed():
+    """Particles that left the domain (OUT) have empty rows and appear in no list: three thrown
+    out of the tank, then the lists are checked against brute force over the rest."""
+    sim = Simulation(load_case("dambreak", {**COARSE, "time.end": 0.1}))
+    top = np.argsort(sim.particles.x[: sim.particles.n_fluid, 1])[-3:]
+    sim.particles.u[top, 1] = 12.0
+    sim.advance_engine(0.1)
+    assert sim.particles.n_out == 3
+    assert _check_exact(sim) > 0
 
 
 @pytest.mark.parametrize("radii,gradient", [((3.5, 3.5, 3.5), "sum"), ((3.5, 2.1, 2.1), "cmps")])
 def test_engine_lists_cover_every_pair_at_every_stage(radii, gradient):
-    """Fast engine: paused after each stage of the step (x^k, x*, x** after collisions), the
-    padded lists hold every pair within the largest radius at the positions the next pass uses,
-    in their segments (fluid, then wall, then dummy neighbours; wall rows: fluid, and wall
-    neighbours for the cmps gradient's neighbourhood minimum); OUT particles are never listed.
-    Small skin, long interval: early rebuilds mid-step happen. The second radii set has dummy
-    particles (re_n > re_grad = re_lap)."""
-    from emps.stepper.engine import J_NACT, PAUSE, REBUILD
-
+    """Paused after each stage of the step (x^k, x*, x** after collisions), the padded lists hold
+    every pair within the largest radius at the positions the next pass uses, in their segments
+    (fluid, then wall, then dummy neighbours; wall rows: fluid, and wall neighbours for the cmps
+    gradient's neighbourhood minimum); OUT particles are never listed. Small skin, long interval:
+    early rebuilds mid-step happen. The second radii set has dummy particles (re_n > re_grad =
+    re_lap)."""
     rn, rg, rl = radii
     case = load_case("dambreak", {**SMALL_SKIN, "kernel.radius_density": rn, "kernel.radius_gradient": rg,
                                   "kernel.radius_laplacian": rl, "gradient.model": gradient})
-    sim = simulation.Simulation(case)
+    sim = Simulation(case)
     eng = sim.engine
     p = sim.particles
-    radius = max(sim.re_n, sim.re_g, sim.re_l)
+    radius = sim.params.re_max
     stages = 0
     collided = 0
     while sim.steps < 330:  # the first collisions come near step 280
         reason = eng.advance(max_phases=1)
         assert reason in (PAUSE, REBUILD)
-        collided += int(eng.si[7] > 0 and eng.si[2] == 2)
+        collided += int(eng.si[J_NMOVED] > 0 and eng.si[J_PHASE] == 2)
         x = eng._state_buffers()[0].T
         n_act = int(eng.si[J_NACT])
         assert np.all(p.kind[:n_act] == FLUID)
@@ -95,11 +137,12 @@ def test_engine_lists_cover_every_pair_at_every_stage(radii, gradient):
         for i, ri in zip(rows, r):
             row = eng.nbr[i * eng.stride: i * eng.stride + eng.cnt[2, i]]
             c0, c1 = eng.cnt[0, i], eng.cnt[1, i]
-            assert np.all(p.kind[row[:c0]] == FLUID) and np.all(p.kind[row[c0:c1]] == 1) and np.all(p.kind[row[c1:]] == 2)
+            assert np.all(p.kind[row[:c0]] == FLUID) and np.all(p.kind[row[c0:c1]] == WALL)
+            assert np.all(p.kind[row[c1:]] == DUMMY)
             want = set(np.nonzero((ri < radius) & (p.kind != OUT))[0].tolist()) - {i}
             if i >= p.n_fluid:
                 want = {j for j in want if j < (p.n_list if gradient == "cmps" else p.n_fluid)}
-            assert want <= set(row.tolist()), f"pair missed for particle {i} at stage {eng.si[2]}"
+            assert want <= set(row.tolist()), f"pair missed for particle {i} at stage {eng.si[J_PHASE]}"
         stages += 1
     assert stages >= 3 * 330  # x^k, x* and x** (the after-collision stage only when particles collide)
     assert eng.early_builds > 0  # the skin was too small for the interval: rebuilt early

@@ -1,16 +1,21 @@
 """Box obstacles (``geometry.obstacles``, walls/obstacles.py) with both wall models: no fluid
 inside a box, wall particles filling it to the wall's depth, the one-layer wall's planar faces
 (distances against brute force) and its removed layers (number density equal to the multi-layer
-wall's around the box, also for a box off the tank's lattice)."""
+wall's around the box, also for a box off the tank's lattice, and the direct sum over the removed
+points), and a 3D dam break onto a box in the engine (no fluid enters it; the number density of
+the flow is the direct sum over the particles and the removed layers)."""
 
 import numba
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from emps import Simulation, load_case
 from emps.case.schema import CaseError
-from emps.walls.one_layer.geometry import element_distance
-from emps.walls.obstacles import obstacle_boxes
+from emps.particles import OUT
+from emps.walls.one_layer import terms as T
+from wall_elements import element_distances
+from emps.geometry.obstacles import obstacle_boxes
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 L0 = 0.02
@@ -54,7 +59,7 @@ def _brute_depth(x, lo, hi, exposed, l0):
 def test_no_fluid_inside_and_walls_fill_the_box(which):
     dim, lo, hi = BOXES[which]
     case = _case(dim, lo, hi)
-    sim = Simulation(case, engine=False)
+    sim = Simulation(case)  # (not stepped: particles in their original order)
     p = sim.particles
     xf = p.x[: p.n_fluid]
     lo_a, hi_a = np.array(lo), np.array(hi)
@@ -86,17 +91,6 @@ def test_no_fluid_inside_and_walls_fill_the_box(which):
     assert box.exposed[-1][0] == (not grounded)
 
 
-@numba.njit
-def _distances(x, planes, edges, counts):
-    out = np.empty((x.shape[0], planes.shape[0], 2))
-    for i in range(x.shape[0]):
-        for e in range(planes.shape[0]):
-            s, o2 = element_distance(x, i, planes, edges, counts, e)
-            out[i, e, 0] = s
-            out[i, e, 1] = o2
-    return out
-
-
 @pytest.mark.parametrize("which", list(BOXES))
 def test_one_layer_box_faces_distance_brute_force(which):
     """The one-layer wall's box faces: for random points around the box, the signed plane distance
@@ -104,7 +98,7 @@ def test_one_layer_box_faces_distance_brute_force(which):
     brute-force distance to a dense sampling of the face (within the sampling's half spacing)."""
     dim, lo, hi = BOXES[which]
     case = _case(dim, lo, hi, **{"wall.model": "one-layer"})
-    g = Simulation(case, engine=False).wall.geometry
+    g = Simulation(case).wall.geometry
     faces = g.elements[-(2 * dim - (lo[-1] == 0.0)):]  # the box's faces come after the tank's
     assert len(faces) == 2 * dim - (lo[-1] == 0.0)
     planes, edges, counts = g.element_arrays()
@@ -113,7 +107,7 @@ def test_one_layer_box_faces_distance_brute_force(which):
     lo_a, hi_a = np.array(lo), np.array(hi)
     x = lo_a - 0.05 + rng.uniform(0, 1, (250, dim)) * (hi_a - lo_a + 0.1)
     x = x[~np.all((x > lo_a) & (x < hi_a), axis=1)]  # outside the box (the fluid side)
-    got = _distances(x, planes, edges, counts)[:, first:]
+    got = element_distances(x, planes, edges, counts)[:, first:]
     m = 100 if dim == 3 else 2000
     for a, el in enumerate(faces):
         k = int(np.argmax(np.abs(el.normal)))
@@ -136,30 +130,80 @@ def test_one_layer_box_faces_distance_brute_force(which):
         assert np.array_equal(facing, inside_proj)
 
 
+def _input_order(sim):
+    """(positions [n, d], kinds [n]) in the original particle order."""
+    p = sim.particles
+    o = p.slots_in_input_order()
+    return p.x[o], p.kind[o]
+
+
+def _engine_density(sim):
+    """The engine's number density of the fluid at the current positions, original order."""
+    n = sim._initial_density()
+    return n[sim.particles.slots_in_input_order()[: sim.particles.n_fluid]]
+
+
+@numba.njit
+def _wall_density(X, wf, wi, out):
+    """The engine's one-layer density term (near-wall mask included) at the columns of X."""
+    for i in range(X.shape[1]):
+        out[i] = T.density(2, i, X, wf, wi) if X.shape[0] == 2 else T.density(3, i, X, wf, wi)
+
+
+def _direct_density(points, x, re):
+    """Numpy: sum of w(r; re) over ``points`` [m, d] at each of ``x`` [k, d] (pairs at r = 0 left out)."""
+    tree = cKDTree(points)
+    out = np.zeros(len(x))
+    for a, xi in enumerate(x):
+        r = np.sqrt(((points[tree.query_ball_point(xi, re)] - xi) ** 2).sum(1))
+        out[a] = (re / r[(r > 0) & (r < re)] - 1).sum()
+    return out
+
+
+def _removed_density(sim, x):
+    """Numpy: Z_n at points x [m, d] by direct summation over the removed layers' explicit points,
+    and the bound on the table's interpolation error there (test_one_layer.py,
+    ``test_exact_sums_off_lattice``: (h^2/8) d sum_v 2 re/r_v^3 plus h sqrt(d)/4 / re per point
+    whose cut-off sphere crosses the table cell, in l0 units)."""
+    vp = sim.wall.geometry.virtual_points()
+    l0, d = sim.l0, sim.params.dim
+    re = sim.params.re_density / l0
+    h = 1.0 / sim.wall.nodes_per_l0
+    cell = h * np.sqrt(d)
+    tree = cKDTree(vp / l0)
+    z, bound = np.zeros(len(x)), np.zeros(len(x))
+    for a, xi in enumerate(x / l0):
+        v = vp[tree.query_ball_point(xi, re + cell)] / l0
+        r = np.sqrt(((v - xi) ** 2).sum(1))
+        z[a] = (re / r[r < re] - 1).sum()
+        bound[a] = h * h / 8 * d * (2 * re / r**3).sum() + cell / 4 / re * np.count_nonzero(np.abs(r - re) < cell)
+    return z, bound
+
+
 @pytest.mark.parametrize("which", ["3d-grounded-off", "3d-free", "2d-free-off"])
 def test_one_layer_density_equals_multilayer_around_box(which):
-    """With a box in the water, the one-layer wall's exact removed layers (tank and box) give every
-    fluid particle the multi-layer wall's number density, to rounding: also around a box off the
-    tank's lattice, whose layers sit half a spacing from the fluid's (table nodes every l0/8)."""
+    """With a box in the water, the engine's number density with the one-layer wall's exact removed
+    layers (tank and box) gives every fluid particle the multi-layer wall's, to rounding: also
+    around a box off the tank's lattice, whose layers sit half a spacing from the fluid's (table
+    nodes every l0/8); and the removed layers' share is the direct sum over their points."""
     dim, lo, hi = BOXES[which]
-    sims = []
     radii = {f"kernel.radius_{k}": 3.5 for k in ("density", "gradient", "laplacian")}  # 3 layers, 2 removed
-    for model in ("particles", "one-layer"):
-        sim = Simulation(_case(dim, lo, hi, **{"wall.model": model, **radii}), engine=False)
-        sim.neighbours.build(sim.particles.x, sim.particles.kind)
-        sims.append(sim)
-    multi, one = sims
-    n_multi, n_one = multi._initial_density(), one._initial_density()
-    assert np.array_equal(multi.particles.x[: multi.particles.n_fluid], one.particles.x[: one.particles.n_fluid])
+    multi, one = [Simulation(_case(dim, lo, hi, **{"wall.model": model, **radii})) for model in ("particles", "one-layer")]
+    nf = one.particles.n_fluid
+    assert np.array_equal(multi.particles.x[: multi.particles.n_fluid], one.particles.x[:nf])
+    xf = one.particles.x[:nf].copy()
+    n_multi, n_one = _engine_density(multi), _engine_density(one)
     assert np.abs(n_one - n_multi).max() <= ROUNDING * n_multi.max()
+    z = np.zeros(nf)
+    _wall_density(np.ascontiguousarray(xf.T), one.engine.wf, one.engine.wi, z)
+    z_ref = _direct_density(one.wall.geometry.virtual_points(), xf, one.params.re_density)
+    assert np.abs(z - z_ref).max() <= ROUNDING * n_multi.max()
     # the box's removed layers matter: particles next to the box get part of their density from them
-    xf = one.particles.x[: one.particles.n_fluid]
     lo_a, hi_a = np.array(lo), np.array(hi)
     near = np.sqrt((np.maximum(0, np.maximum(lo_a - xf, xf - hi_a)) ** 2).sum(axis=1)) <= L0 * (1 + 1e-9)
     assert near.sum() > 10
-    nf = one.particles.n_fluid
     # (off the lattice the first fluid layer is l0 from the face, the removed layers 2-3 l0: ~1 % of n0)
-    assert one.wall_terms.vals[:nf, 0][near].max() > 0.005 * one.c_n.n0
+    assert z[near].max() > 0.005 * one.params.n0
 
 
 def test_obstacle_keys_are_checked():
@@ -178,10 +222,12 @@ def test_obstacle_keys_are_checked():
     {"gradient.model": "cmps", "pressure.model": "linear"},
     {"wall.model": "one-layer"},  # the one-layer wall's engine terms with a box (faces, edges, corners)
 ])
-def test_3d_dam_break_onto_a_box_engine_follows_the_reference(overrides):
-    """A small 3D dam break onto a grounded box off the tank's lattice (multi-layer wall): the fast
-    engine's positions equal the reference step's to rounding after 400 steps, with the water
-    reaching the box, and no fluid particle is ever inside it."""
+def test_3d_dam_break_onto_a_box(overrides):
+    """A small 3D dam break onto a grounded box off the tank's lattice, 400 steps in the engine:
+    the water reaches the box (and goes round it) and no fluid particle is ever inside it; at the
+    end the engine's number density is the direct sum over the particles (and, for the one-layer
+    wall, its removed layers, within the tables' interpolation bound: 0.1 in 3D, test_one_layer.py)
+    and every particle is at least d_min outside every one-layer wall element it faces."""
     case = load_case({"case": {"name": "db3box", "dim": 3},
                       "fluid": {"gravity": [0.0, 0.0, -9.8], "viscosity": 1e-3},
                       "resolution": {"l0": 0.03},
@@ -189,21 +235,34 @@ def test_3d_dam_break_onto_a_box_engine_follows_the_reference(overrides):
                       "geometry": {"tank": [0.6, 0.24, 0.45], "fluid": [{"min": [0, 0, 0], "max": [0.15, 0.24, 0.3]}],
                                    "obstacles": [{"min": [0.195, 0.045, 0.0], "max": [0.285, 0.195, 0.09]}]},
                       "output": {"vtu": False, "snapshots": False}}, overrides)
-    ref, eng = Simulation(case, engine=False), Simulation(case)
-    ref.neighbours.build(ref.particles.x, ref.particles.kind)
+    sim = Simulation(case)
     lo, hi = np.array([0.195, 0.045, 0.0]), np.array([0.285, 0.195, 0.09])
     for _ in range(4):
-        for _ in range(100):
-            ref.step(ref.timestep(ref.umax))
-        xf = ref.particles.x[: ref.particles.n_fluid]
+        sim.advance_engine(np.inf, max_steps=100)
+        sim.check()
+        xf = sim.particles.x[: sim.particles.n_fluid][sim.particles.kind[: sim.particles.n_fluid] != OUT]
         assert not np.any(np.all((xf > lo) & (xf < hi), axis=1))
-    eng.engine.advance(max_steps=400)
-    o = eng.particles.slots_in_input_order()
-    x = eng.particles.x[o]
-    assert ref.umax > 0.5  # the column is collapsing
-    assert np.abs(x - ref.particles.x).max() < 1e-12
-    xf = ref.particles.x[: ref.particles.n_fluid]
+    assert sim.steps == 400 and sim.umax > 0.5  # the column is collapsing
     assert xf[:, 0].max() > lo[0]  # the water has reached the box (and goes round it)
+    x, kind = _input_order(sim)
+    nf = sim.particles.n_fluid
+    live = kind[:nf] != OUT
+    re = sim.params.re_density
+    pairs = _direct_density(x[kind != OUT], x[:nf], re)
+    n_eng = _engine_density(sim)
+    z = np.zeros(nf)
+    tol = np.full(nf, ROUNDING * sim.params.n0)
+    if sim.wall.name == "one-layer":
+        z, bound = _removed_density(sim, x[:nf])
+        tol += bound
+        s, facing = sim.wall.geometry.distances(x[:nf][live])
+        # (a face also "faces" the particles beyond the box, at s < -(box width): f_imp looks
+        # within l0 of the plane only, and no particle is inside the box)
+        near = facing & (s > -sim.l0)
+        assert np.all(s[near] >= sim.wall.min_distance - 1e-12 * sim.l0), s[near].min()
+        assert (z[live] > 0.01 * sim.params.n0).sum() > 20  # the removed layers are exercised (36 measured)
+    err = np.abs(n_eng - pairs - z)
+    assert np.all(err[live] <= tol[live]), (err - tol)[live].max()
 
 
 def test_fluid_entirely_inside_an_obstacle_is_bad_input(tmp_path):

@@ -1,27 +1,33 @@
-"""The one-layer wall (walls/one_layer.py): exact wall functions against the multi-layer wall,
-geometry, polynomial fit, and short runs (still tank, dam break) in which no particle crosses a wall.
+"""The one-layer wall (walls/one_layer/): its terms against the multi-layer wall and against
+brute-force sums over the removed layers' explicit lattice points, geometry, polynomial fit, and
+runs (still tank, dam break) in which no particle crosses a wall.
 
-The exact sums are compared with the multi-layer wall of the same case at the lattice positions,
-where the tables have nodes: there the only difference is rounding. Off the lattice the tables
-are interpolated; the bound used below is the measured interpolation error with a margin, see
-``test_exact_sums_off_lattice``."""
+The terms (``walls.one_layer.terms``) are evaluated per particle by small compiled wrappers on the
+run's own data (``sim.engine.wf``, ``wi``), at positions in the original particle order. The
+reference is always an independent numpy sum over explicit points: the multi-layer wall's particles
+of layers 2..K, or ``wall.geometry.virtual_points()`` (which ``test_virtual_lattice_is_the_removed_layers``
+shows to be those layers). At lattice positions, where the tables have nodes, the only difference
+is rounding. Off the lattice the tables are interpolated; the bound used below is the
+interpolation error with a margin, see ``test_exact_sums_off_lattice``."""
 
 import json
 
 import numba
 import numpy as np
 import pytest
+from numba import njit
 
 import emps
 from emps import Simulation, load_case
+from emps.geometry.lattice import tank_shell
 from emps.cli import main
-from emps.case.geometry import tank_shell
-from emps.physics.operators import laplacian, pressure_gradient
-from emps.particles import FLUID
-from emps.walls.one_layer.geometry import WallGeometry, element_distance, polygon, segment
-from emps.walls.one_layer.lattice import box_difference, direct_sums
-from emps.walls.one_layer.model import add_wall_gradient, wall_density, wall_predict
-from emps.walls.one_layer.wallfit import WallPolynomial, exact_density, fit, monomials, samples_from_exact
+from emps.particles import DUMMY, FLUID, WALL
+from emps.walls.one_layer import terms as T
+from emps.walls.one_layer.geometry import WallGeometry, polygon, segment
+from wall_elements import element_distances
+from emps.walls.one_layer.lattice import box_difference
+from emps.walls.one_layer.model import OneLayerWall
+from emps.walls.one_layer.wallfit import WallPolynomial, classify, exact_density, fit, monomials, samples_from_exact
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 QUIET = {"output.vtu": False, "output.snapshots": False}
@@ -42,14 +48,110 @@ def _tank_case(dim, l0=0.012, **over):
 
 
 def _pair(dim, **over):
-    """(multi-layer Simulation, one-layer Simulation) of the same case, lists built; both on the
-    reference step (the fast engine would re-sort the multi-layer fluid by cell)."""
-    sims = []
-    for model in ("particles", "one-layer"):
-        sim = Simulation(_tank_case(dim, **{"wall.model": model, **over}), engine=False)
-        sim.neighbours.build(sim.particles.x, sim.particles.kind)
-        sims.append(sim)
-    return sims
+    """(multi-layer Simulation, one-layer Simulation) of the same case (not stepped)."""
+    return [Simulation(_tank_case(dim, **{"wall.model": model, **over})) for model in ("particles", "one-layer")]
+
+
+def _input_order(sim):
+    """(positions [d, n], kinds [n]) of ``sim`` in the original particle order (the engine re-sorts
+    the fluid at list builds; ``ids`` keeps each slot's original index)."""
+    p = sim.particles
+    o = p.slots_in_input_order()
+    return np.ascontiguousarray(p.xt[:, o]), p.kind[o]
+
+
+def _density_in_input_order(sim):
+    """The engine's number density of the fluid at its current positions, original order."""
+    n = sim._initial_density()
+    return n[sim.particles.slots_in_input_order()[: sim.particles.n_fluid]]
+
+
+@njit
+def _terms_at(X, U, P, pmin, grad_model, nbr, nf, wf, wi, out):
+    """The one-layer wall's public terms (as the engine's passes call them) at the first ``nf``
+    columns of X: out[i] = (Z_n, unscaled Laplacian term [3], unscaled gradient term [3]); ``nbr``
+    the first-layer wall particles (columns of X) that the gradient's P~ averages over."""
+    for i in range(nf):
+        if X.shape[0] == 2:
+            z = T.density(2, i, X, wf, wi)
+            la = T.laplacian(2, i, X, U, wf, wi)
+            gr = T.gradient(2, i, X, P, pmin, grad_model, nbr, 0, len(nbr), wf, wi)
+        else:
+            z = T.density(3, i, X, wf, wi)
+            la = T.laplacian(3, i, X, U, wf, wi)
+            gr = T.gradient(3, i, X, P, pmin, grad_model, nbr, 0, len(nbr), wf, wi)
+        out[i, 0] = z
+        for k in range(3):
+            out[i, 1 + k] = la[k]
+            out[i, 4 + k] = gr[k]
+
+
+def _terms(sim, X, U=None, P=None, pmin=None, grad_model=0):
+    """``_terms_at`` over the fluid of ``sim`` (X, U, P in the original order)."""
+    p = sim.particles
+    nf, n = p.n_fluid, X.shape[1]
+    _, kind = _input_order(sim)
+    U = np.zeros_like(X) if U is None else np.ascontiguousarray(U)
+    P = np.zeros(n) if P is None else P
+    pmin = np.zeros(n) if pmin is None else pmin
+    nbr = np.nonzero(kind == WALL)[0].astype(np.int32)
+    out = np.zeros((nf, 7))
+    _terms_at(X, U, P, pmin, grad_model, nbr, nf, sim.engine.wf, sim.engine.wi, out)
+    return out
+
+
+@njit
+def _table_components(X, wf, wi, out):
+    """Every tabulated component (density, Laplacian weight, G in l0 units, M) of the removed
+    layers at the columns of X, all boxes (``_table_sum``)."""
+    for i in range(X.shape[1]):
+        for c in range(out.shape[1]):
+            if X.shape[0] == 2:
+                out[i, c] = T._table_sum(2, wf, wi, X[0, i], X[1, i], 0.0, c, False)
+            else:
+                out[i, c] = T._table_sum(3, wf, wi, X[0, i], X[1, i], X[2, i], c, False)
+
+
+@njit
+def _public_density(X, wf, wi, out):
+    """The engine's density term (``terms.density``, near-wall mask included) at the columns of X."""
+    for i in range(X.shape[1]):
+        out[i] = T.density(2, i, X, wf, wi) if X.shape[0] == 2 else T.density(3, i, X, wf, wi)
+
+
+def _brute(points, x, re_n, re_l, re_g, higher_order=False):
+    """Direct sums over ``points`` [m, d] at each of ``x`` [k, d] (m): columns Z_n = sum w(re_n),
+    Z_l = sum of the Laplacian weight (w(re_l), or re_l / r^3 in 1/m^2), G = sum x_iv w(re_g)/r^2
+    (d, 1/m), M = sum x_iv x_iv^T w(re_g)/r^2 (upper triangle row by row, dimensionless)."""
+    d = x.shape[1]
+    out = np.zeros((len(x), 2 + d + d * (d + 1) // 2))
+    for a, xi in enumerate(x):
+        rel = points - xi
+        r = np.sqrt((rel**2).sum(axis=1))
+        rel, r = rel[r > 0], r[r > 0]
+        out[a, 0] = (re_n / r[r < re_n] - 1).sum()
+        k = r < re_l
+        out[a, 1] = (re_l / r[k] ** 3).sum() if higher_order else (re_l / r[k] - 1).sum()
+        k = r < re_g
+        f = (re_g / r[k] - 1) / r[k] ** 2
+        out[a, 2:2 + d] = (f[:, None] * rel[k]).sum(0)
+        q = 2 + d
+        for u in range(d):
+            for v in range(u, d):
+                out[a, q] = (f * rel[k, u] * rel[k, v]).sum()
+                q += 1
+    return out
+
+
+def _removed_layers(multi, one):
+    """The multi-layer wall's particles that the one-layer wall removed (all its layers but the
+    first): (all of them, the pressure-carrying ones), ``[m, d]``."""
+    x, kind = _input_order(multi)
+    x = x.T
+    first = {tuple(v) for v in np.round(one.wall.geometry.wall_particles() / one.l0 * 2).astype(int)}
+    removed = np.array([tuple(v) not in first for v in np.round(x / one.l0 * 2).astype(int)])
+    solid = (kind == WALL) | (kind == DUMMY)
+    return x[solid & removed], x[(kind == WALL) & removed]
 
 
 RADII = [  # (dim, re_n, re_grad, re_lap): equal radii, the classic 2.1/4.0 mix, and wall + dummy layers
@@ -73,98 +175,146 @@ def test_virtual_lattice_is_the_removed_layers(dim, rn, rg, rl):
     assert len(w.geometry.virtual_points()) == len(pts[layer >= 2])  # disjoint boxes
     assert key(w.geometry.wall_particles()) == key(pts[layer == 1])
     assert multi.particles.n_wall + multi.particles.n_dummy == len(pts)
+    # and the removed layers are the multi-layer run's own particles beyond the first layer
+    everything, pressure = _removed_layers(multi, one)
+    assert key(everything) == key(pts[layer >= 2]) and key(pressure) == key(w.geometry.virtual_points(density_only=False))
 
 
 @pytest.mark.parametrize("dim,rn,rg,rl", RADII)
 def test_exact_density_equals_multilayer_density(dim, rn, rg, rl):
-    """Z from the lattice sum + the one layer give every fluid particle (next to a wall, in a corner,
-    in 3D on an edge and in a corner of three walls) the number density of the multi-layer wall."""
+    """The engine's number density with the one-layer wall (first layer + Z from the lattice sum)
+    gives every fluid particle (next to a wall, in a corner, in 3D on an edge and in a corner of
+    three walls) the number density of the multi-layer wall's engine; and Z alone is the direct
+    sum of w over the multi-layer wall's removed particles."""
     multi, one = _pair(dim, **_radii(rn, rg, rl))
-    n_multi, n_one = multi._initial_density(), one._initial_density()
+    n_multi, n_one = _density_in_input_order(multi), _density_in_input_order(one)
     assert np.abs(n_one - n_multi).max() <= ROUNDING * n_multi.max()
-    # the test means something: the removed layers carry a large part of the density near walls
     nf = one.particles.n_fluid
-    bare = n_one - one.wall_terms.vals[:nf, 0]
-    assert (n_multi - bare).max() > 0.01 * one.c_n.n0  # 1.5 % at re_n = 2.1 l0, 11 % at 3.5 l0
-    x = one.particles.x[:nf]
+    X, _ = _input_order(one)
+    z = _terms(one, X)[:, 0]
+    removed, _ = _removed_layers(multi, one)
+    z_ref = _brute(removed, X[:, :nf].T, one.params.re_density, 1.0, 1.0)[:, 0]
+    assert np.abs(z - z_ref).max() <= ROUNDING * n_multi.max()
+    # the test means something: the removed layers carry a large part of the density near walls
+    bare = n_one - z
+    assert (n_multi - bare).max() > 0.01 * one.params.n0  # 1.5 % at re_n = 2.1 l0, 11 % at 3.5 l0
+    x = X[:, :nf].T
     corner = np.all(np.minimum(x[:, :-1], np.array(one.wall.geometry_size[:-1]) - x[:, :-1]) < one.l0, axis=1) & (x[:, -1] < one.l0)
     assert corner.sum() >= 2  # corners (of three walls in 3D) are among the particles compared
+
+
+def _particle_sums(x, P, u, targets, re_g, re_l, higher_order):
+    """Numpy pair sums at the particles ``targets`` over all of ``x`` [n, d] (fluid and wall
+    particles, P and u on each): unscaled gradient sum_j (P_i + P_j) x_ij w / r^2 and Laplacian
+    sum_j g(r) (u_j - u_i)."""
+    d = x.shape[1]
+    grad, lap = np.zeros((len(targets), d)), np.zeros((len(targets), d))
+    for a, i in enumerate(targets):
+        rel = x - x[i]
+        r = np.sqrt((rel**2).sum(1))
+        k = (r > 0) & (r < re_g)
+        grad[a] = (((P[i] + P[k]) * (re_g / r[k] - 1) / r[k] ** 2)[:, None] * rel[k]).sum(0)
+        k = (r > 0) & (r < re_l)
+        g = re_l / r[k] ** 3 if higher_order else re_l / r[k] - 1
+        lap[a] = (g[:, None] * (u[k] - u[i])).sum(0)
+    return grad, lap
 
 
 @pytest.mark.parametrize("dim,rn,rg,rl", RADII)
 @pytest.mark.parametrize("lap_model", ["standard", "higher-order"])
 def test_wall_laplacian_and_gradient_equal_multilayer(dim, rn, rg, rl, lap_model):
     """On the lattice, with a hydrostatic pressure field on every particle (as the wall pressure
-    gives in a still tank), the removed layers' viscous term (eq 26) and pressure points (eq 29)
-    give the multi-layer wall's Laplacian and pressure gradient to rounding."""
+    gives in a still tank) and a velocity field on the fluid, the one-layer wall's viscous term
+    (eq 26) and pressure points (eq 29) equal the direct sums over the multi-layer wall's removed
+    pressure-carrying particles (wall at rest, P_v the hydrostatic pressure at v) to rounding; and
+    with them the one-layer gradient is the exact one below the free surface, as the multi-layer
+    wall's is (the removed layers complete the lattice)."""
     if lap_model == "higher-order" and float(rl).is_integer():
         # eq 17's weight re/r^3 jumps at re: at re = 4 l0, a lattice distance, whether a pair at
         # exactly re counts is decided by rounding, differently in metres and in l0 units
         rl += 0.1
-    out = []
-    for sim in _pair(dim, **_radii(rn, rg, rl), **{"laplacian.model": lap_model}):
-        p, nl, nf = sim.particles, sim.neighbours, sim.particles.n_fluid
-        P = 1000 * 9.8 * (0.2 - p.x[:, -1])
-        grad, pmin = np.zeros((nf, dim)), np.zeros(p.n_total)
-        u = np.zeros_like(p.x)
-        u[:nf, 0] = (p.x[:nf, -1] - 0.05) ** 2
-        u[:nf, -1] = 1.0 + p.x[:nf, 0]
-        lap = np.zeros((nf, dim))
-        pressure_gradient(p.x, p.kind, P, pmin, nl.nbr_off, nl.nbr, sim.re_g, sim.grad_coef, 0, nf, grad)
-        laplacian(p.x, p.kind, u, nl.nbr_off, nl.nbr, sim.re_l, sim.lap_coef, sim.lap_model, nf, lap)
-        if sim.wall.name == "one-layer":
-            wt = sim.wall_terms
-            wall_density(p.x, p.kind, nf, wt, np.zeros(nf))
-            add_wall_gradient(p.x, p.kind, P, pmin, nl.nbr_off, nl.nbr, sim.g, 0, nf, wt, grad)
-            wall_predict(p.x, u, p.kind, nf, wt, lap)
-        out.append((grad, lap))
-    (g0, l0_), (g1, l1) = out
-    np.testing.assert_allclose(g1, g0, rtol=0, atol=ROUNDING * 1000 * np.abs(g0).max())
-    np.testing.assert_allclose(l1, l0_, rtol=0, atol=ROUNDING * 1000 * np.abs(l0_).max())
-    # below the free surface the multi-layer gradient is the exact one (so are both)
-    sim = Simulation(_tank_case(dim, **_radii(rn, rg, rl)))
-    xf = sim.particles.x[: sim.particles.n_fluid]
-    deep = xf[:, -1] < xf[:, -1].max() - sim.re_g
-    assert np.abs(g0[deep, -1] + 9800).max() < 1e-9 * 9800 and deep.sum() > 20
+    ho = lap_model == "higher-order"
+    multi, one = _pair(dim, **_radii(rn, rg, rl), **{"laplacian.model": lap_model})
+    X, kind = _input_order(one)
+    nf, x = one.particles.n_fluid, X.T
+    hydro = lambda z: 1000 * 9.8 * (0.2 - z)  # noqa: E731  (positive everywhere: no clipping)
+    P = hydro(x[:, -1])
+    u = np.zeros_like(x)
+    u[:nf, 0] = (x[:nf, -1] - 0.05) ** 2
+    u[:nf, -1] = 1.0 + x[:nf, 0]
+    t = _terms(one, X, U=u.T, P=P)
+    lap_t, grad_t = t[:, 1:1 + dim], t[:, 4:4 + dim]
+    _, removed = _removed_layers(multi, one)
+    prm = one.params
+    ref = _brute(removed, x[:nf], prm.re_density, prm.re_laplacian, prm.re_gradient, ho)
+    lap_ref = -ref[:, 1:2] * u[:nf]  # (0 - u_i) Z_l
+    grad_ref = np.zeros((nf, dim))
+    for i in range(nf):  # sum_v (P_i + P_v) x_iv w / r^2
+        rel = removed - x[i]
+        r = np.sqrt((rel**2).sum(1))
+        k = r < prm.re_gradient
+        grad_ref[i] = (((P[i] + hydro(removed[k, -1])) * (prm.re_gradient / r[k] - 1) / r[k] ** 2)[:, None] * rel[k]).sum(0)
+    assert len(removed) > 0  # every radius mix has a pressure-carrying removed layer (layer 2)
+    # ROUNDING * 1000: sums of ~100 terms whose size is up to ~10x the result's largest component
+    np.testing.assert_allclose(grad_t, grad_ref, rtol=0, atol=ROUNDING * 1000 * np.abs(grad_ref).max())
+    np.testing.assert_allclose(lap_t, lap_ref, rtol=0, atol=ROUNDING * 1000 * np.abs(lap_ref).max())
+    # below the free surface the one-layer gradient d/n0 (pairs + removed layers) is the exact one
+    deep = np.nonzero(x[:nf, -1] < x[:nf, -1].max() - prm.re_gradient)[0]
+    pair_grad, pair_lap = _particle_sums(x, P, u, deep, prm.re_gradient, prm.re_laplacian, ho)
+    full = prm.gradient_coef * (pair_grad + grad_t[deep])
+    assert np.abs(full[:, -1] + 9800).max() < 1e-9 * 9800 and len(deep) > 20
+    assert np.abs(full[:, :-1]).max() < 1e-9 * 9800
+    # the Laplacian of the same field with the wall at rest: the multi-layer wall's own pair sum
+    # over its particles (all layers) equals the one-layer pair sum plus the term
+    xm, km = _input_order(multi)
+    xm = xm.T
+    um = np.zeros_like(xm)
+    um[:nf] = u[:nf]
+    assert np.array_equal(xm[:nf], x[:nf])
+    carriers = (km == FLUID) | (km == WALL)
+    _, lap_multi = _particle_sums(xm[carriers], np.zeros(carriers.sum()), um[carriers], deep, 1.0, prm.re_laplacian, ho)
+    np.testing.assert_allclose(pair_lap + lap_t[deep], lap_multi, rtol=0, atol=ROUNDING * 1000 * np.abs(lap_multi).max())
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_pressure_points_by_their_definition(dim):
+@pytest.mark.parametrize("grad_model", ["sum", "min", "cmps"])
+def test_pressure_points_by_their_definition(dim, grad_model):
     """The removed layers' pressure term equals its definition, a direct sum over the pressure
-    points v within re_grad of (P_i + P_v) x_iv w / r^2, P_v = max(0, P~_i + rho g . x_iv), P~_i the
-    kernel average of the first-layer wall pressures carried to x_i: in the bulk (closed form with
-    the tabulated moments) and near the free surface beside a wall (explicit sum, clipped)."""
+    points v within re_grad of (a_i + P_v) x_iv w / r^2 (a_i = P_i, -P_min,i, P_i - 2 P_min,i for
+    sum, min, cmps), P_v = max(0, P~_i + rho g . x_iv), P~_i the kernel average (distances floored
+    at l0/2) of the first-layer wall pressures carried to x_i: in the bulk (closed form with the
+    tabulated moments) and near the free surface beside a wall (explicit sum, clipped)."""
     sim = Simulation(_tank_case(dim, **{"wall.model": "one-layer"}))
-    p, nl, nf, l0 = sim.particles, sim.neighbours, sim.particles.n_fluid, sim.l0
-    sim.neighbours.build(p.x, p.kind)
-    z_top = p.x[:nf, -1].max()
-    P = np.maximum(0.0, 1000 * 9.8 * (z_top - 1.5 * l0 - p.x[:, -1]))  # the top rows at 0
-    from emps.physics.operators import wall_pressure
-
-    wall_pressure(p.x, p.kind, P, nl.nbr_off, nl.nbr, sim.re_g, 1000.0, sim.g, 0.5 * l0, nf, p.n_list)
-    wt = sim.wall_terms
-    wall_density(p.x, p.kind, nf, wt, np.zeros(nf))
-    grad = np.zeros((nf, dim))
-    add_wall_gradient(p.x, p.kind, P, np.zeros(p.n_total), nl.nbr_off, nl.nbr, sim.g, 0, nf, wt, grad)
+    p, nf, l0, prm = sim.particles, sim.particles.n_fluid, sim.l0, sim.params
+    X, kind = _input_order(sim)
+    x = X.T
+    z_top = x[:nf, -1].max()
+    P = np.maximum(0.0, 1000 * 9.8 * (z_top - 1.5 * l0 - x[:, -1]))  # the top rows at 0, walls alike
+    pmin = 0.3 * P[::-1].copy()  # any field: the min and cmps shares
+    code = {"sum": 0, "min": 1, "cmps": 2}[grad_model]
+    grad = _terms(sim, X, P=P, pmin=pmin, grad_model=code)[:, 4:4 + dim]
     vp = sim.wall.geometry.virtual_points(density_only=False)
-    walls = np.nonzero(p.kind == 1)[0]
+    walls = np.nonzero(kind == WALL)[0]
+    g, reg = prm.g, prm.re_gradient
     ref = np.zeros((nf, dim))
     clipped = 0
-    for i in np.nonzero(wt.near[:nf])[0]:
-        xi = p.x[i]
-        dw = p.x[walls] - xi
+    for i in range(nf):
+        xi = x[i]
+        dw = x[walls] - xi
         rw = np.sqrt((dw**2).sum(1))
-        k = rw < sim.re_g
-        w = sim.re_g / np.maximum(rw[k], 0.5 * l0) - 1
-        p_wall = (w * (P[walls][k] - 1000 * dw[k] @ sim.g)).sum() / w.sum() if k.any() else P[i]
+        k = rw < reg
+        w = reg / np.maximum(rw[k], prm.floor) - 1
+        p_wall = (w * (P[walls][k] - 1000 * dw[k] @ g)).sum() / w.sum() if k.any() else P[i]
         rel = vp - xi
         r = np.sqrt((rel**2).sum(1))
-        k = r < sim.re_g
-        pv_lin = p_wall + 1000 * rel[k] @ sim.g
+        k = r < reg
+        pv_lin = p_wall + 1000 * rel[k] @ g
         clipped += bool((pv_lin < 0).any())
-        f = (P[i] + np.maximum(pv_lin, 0)) * (sim.re_g / r[k] - 1) / r[k] ** 2
-        ref[i] = sim.grad_coef * (f[:, None] * rel[k]).sum(0)
+        a = {"sum": P[i], "min": -pmin[i], "cmps": P[i] - 2 * pmin[i]}[grad_model]
+        f = (a + np.maximum(pv_lin, 0)) * (reg / r[k] - 1) / r[k] ** 2
+        ref[i] = (f[:, None] * rel[k]).sum(0)
     assert clipped >= 4  # particles on both paths
+    assert np.abs(ref).max() > 0
     assert np.abs(grad - ref).max() <= 1e-10 * np.abs(ref).max()  # lattice positions: table nodes
 
 
@@ -175,27 +325,33 @@ def test_exact_sums_off_lattice(dim):
     on cells of side h errs by at most (h^2/8) sum_k max|d2f/dx_k^2| for a smooth f; each removed
     point v adds |d2w/dx_k^2| <= 2 re/r_v^3, and a point whose cut-off sphere crosses the cell adds
     a kink of slope jump |w'(re)| = 1/re, worth at most h sqrt(d)/4 / re (all in l0 units; h = 1/32
-    in 2D, 1/8 in 3D). The other components (G, M) are checked against the largest bound."""
+    in 2D, 1/8 in 3D). The other components (G, M) are checked against the largest bound; the
+    engine's density term (mask included) is the table's Z."""
     sim = Simulation(_tank_case(dim, **{"wall.model": "one-layer"}))
-    w, l0 = sim.wall, sim.l0
+    w, l0, prm = sim.wall, sim.l0, sim.params
     rng = np.random.default_rng(7)
     size = np.array(w.geometry_size)
     x = rng.uniform(0, 1, (1500, dim)) * np.r_[size[:-1], size[-1] - 4 * l0]
     x = np.minimum(np.clip(x, 0.25 * l0, None), size - 0.25 * l0)  # d_min from the walls
-    kind = np.full(len(x), FLUID, np.int8)
-    wt = sim.wall.stepper_terms(sim)._replace(vals=np.zeros((len(x), sim.wall_terms.vals.shape[1])),
-                                              near=np.zeros(len(x), np.int8))
-    wall_density(np.ascontiguousarray(x), kind, len(x), wt, np.zeros(len(x)))
+    X = np.ascontiguousarray(x.T)
     vp = w.geometry.virtual_points()
-    ref = direct_sums(vp, x, sim.re_n, sim.re_l, sim.re_g, 0)
-    h, re = 1.0 / w.nodes_per_l0, sim.re_n / l0
+    ref = _brute(vp, x, prm.re_density, prm.re_laplacian, prm.re_gradient)
+    got = np.zeros_like(ref)
+    _table_components(X, sim.engine.wf, sim.engine.wi, got)
+    got[:, 2:2 + dim] /= l0  # G is tabulated in l0 units
+    # the engine's density term (behind the near-wall mask) gives the same Z (to rounding: the
+    # wrappers are compiled with other fastmath flags than the terms' own)
+    z_term = np.zeros(len(x))
+    _public_density(X, sim.engine.wf, sim.engine.wi, z_term)
+    assert np.abs(z_term - got[:, 0]).max() <= ROUNDING * prm.n0
+    h, re = 1.0 / w.nodes_per_l0, prm.re_density / l0
     bound = np.zeros(len(x))
     for a, xi in enumerate(x):
         r = np.sqrt(((vp - xi) ** 2).sum(axis=1)) / l0
         cell = h * np.sqrt(dim)
         bound[a] = (h * h / 8 * dim * (2 * re / r[r < re + cell] ** 3).sum()
                     + cell / 4 / re * np.count_nonzero(np.abs(r - re) < cell))
-    err = np.abs(wt.vals - ref)
+    err = np.abs(got - ref)
     assert np.all(err[:, 0] <= bound + 1e-10), (err[:, 0] - bound).max()
     assert np.all(err[:, 1] <= bound + 1e-10)  # equal radii: the Laplacian weight is w too
     assert err[:, 2:2 + dim].max() < 4 * bound.max() / l0 and err[:, 2 + dim:].max() < 4 * bound.max()
@@ -244,8 +400,6 @@ def test_box_obstacle_virtual_lattice(dim):
         assert key(g.first_layer[-1]) == key(centres[cheb == 1])
         # sums at lattice points outside the box, around it
         case = _tank_case(dim, l0, **{"wall.model": "one-layer"})
-        from emps.walls.one_layer.model import OneLayerWall
-
         model = OneLayerWall(case)
         model.geometry = g
         model.geometry_size = tank
@@ -254,7 +408,7 @@ def test_box_obstacle_virtual_lattice(dim):
         inside = np.all((grid > np.array(lo)) & (grid < np.array(hi)), axis=1)
         pts = grid[~inside][::3]
         z = exact_density(model, pts)
-        ref = direct_sums(g.virtual_points(), pts, 3.5 * l0, 3.5 * l0, 3.5 * l0, 0)[:, 0]
+        ref = _brute(g.virtual_points(), pts, 3.5 * l0, 3.5 * l0, 3.5 * l0)[:, 0]
         # positions in metres land off the table nodes by rounding (~1e-16 l0); near the orthant
         # points the table's slopes reach re/h^2 ~ 1e4, so "to rounding" here means ~1e-12 relative
         assert np.abs(z - ref).max() <= 1e-10 * ref.max()
@@ -272,7 +426,7 @@ def _fan_samples(verts, n=300):
 
 
 def test_distances_to_general_segments_and_polygons():
-    """The compiled element_distance against brute force (closest point of a dense sampling of the
+    """The compiled element distance of the one-layer terms against brute force (closest point of a dense sampling of the
     element) on a tilted segment (2D), a tilted rectangle and a tilted convex pentagon (3D): signed
     plane distance, facing flag, and the distance to the element, exact for segments and
     rectangles; for other polygons outside their edges only ``max_j`` of the edge excess is a bound."""
@@ -293,7 +447,7 @@ def test_distances_to_general_segments_and_polygons():
             samp = _fan_samples(verts)
         spacing = 1e-4 if dim == 2 else 2e-3  # of the sampling: the brute force's own error
         for xi in rng.uniform(0, 1, (300, dim)):
-            s, out2 = element_distance(xi[None, :], 0, planes, edges, counts, 0)
+            s, out2 = element_distances(xi, planes, edges, counts)[0, 0]
             assert s == pytest.approx(el.normal @ xi - el.offset, abs=1e-12)
             proj = xi - s * el.normal
             excess = [c - e @ proj for e, c in el.edges]
@@ -324,7 +478,7 @@ def test_polynomial_fit_within_its_stated_error():
     assert monomials(1) == [(3,), (2,), (1,), (0,)]
     sim = Simulation(load_case("hydrostatic", {"wall.model": "one-layer", "wall.density_function": "polynomial", **QUIET}))
     poly = sim.wall.polynomial
-    n0 = sim.c_n.n0
+    n0 = sim.params.n0
     fresh = samples_from_exact(sim.wall, seed=11)
     for k in (1, 2):
         s, z = fresh[k]
@@ -333,18 +487,22 @@ def test_polynomial_fit_within_its_stated_error():
         assert rel <= 1.25 * poly.max_rel_error[k], (k, rel, poly.max_rel_error[k])
         assert np.max(np.abs(poly.evaluate(s, k) - z)) / n0 < 0.005  # and small in density terms
     assert poly.max_rel_error[1] < 0.06
-    # the compiled polynomial (what the run adds) equals the numpy one at the particles
+    # the compiled polynomial (the engine's density term) equals the numpy one at the particles
     nf = sim.particles.n_fluid
-    n_star = np.zeros(nf)
-    wall_density(sim.particles.x, sim.particles.kind, nf, sim.wall_terms, n_star)
-    from emps.walls.one_layer.wallfit import classify
-
-    k, s = classify(sim.wall.geometry, sim.particles.x[:nf], 2.0, 2)
+    X, _ = _input_order(sim)
+    n_star = _terms(sim, X)[:, 0]
+    k, s = classify(sim.wall.geometry, X[:, :nf].T, 2.0, 2)
     ref = np.zeros(nf)
     for kk in (1, 2):
         ref[k == kk] = poly.evaluate(s[k == kk], kk)
-    np.testing.assert_allclose(n_star, ref, atol=1e-12)
+    np.testing.assert_allclose(n_star, ref, atol=1e-12)  # the same cubic, summed in another order
     assert (ref > 0).sum() > 100
+    # and the engine's number density is the first layer's pair sum plus it
+    n_eng = _density_in_input_order(sim)
+    x = X.T
+    pairs = np.array([(lambda r: (sim.params.re_density / r[(r > 0) & (r < sim.params.re_density)] - 1).sum())(
+        np.sqrt(((x - x[i]) ** 2).sum(1))) for i in range(nf)])
+    np.testing.assert_allclose(n_eng, pairs + ref, rtol=0, atol=ROUNDING * n0)
 
 
 def test_still_tank_one_layer():
@@ -359,10 +517,9 @@ def test_still_tank_one_layer():
       farther than d_min from the walls, so none ever crossed one."""
     sim = Simulation(load_case("hydrostatic", {"resolution.l0": 0.024, "wall.model": "one-layer", **QUIET}))
     p = sim.particles
-    sim.neighbours.build(p.x, p.kind)
     t, pa, peak = [], [], 0.0
     while sim.t < 1.5:
-        sim.step(sim.timestep(sim.umax))
+        sim.advance_engine(np.inf, max_steps=1)  # the run's own time step
         sim.check()
         if sim.t > 0.5:
             peak = max(peak, sim.umax)
@@ -393,33 +550,27 @@ def test_dam_break_one_layer_keeps_every_particle(tmp_path):
     assert res.probes["front"][-1] > 0.8  # the surge reached the far wall
 
 
-def _one_layer_run(threads, engine):
+def _one_layer_run(threads):
     numba.set_num_threads(threads)
     try:
-        sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "wall.model": "one-layer"}), engine=engine)
-        if engine:  # through the impact: the impermeability acts
-            sim.advance_engine(np.inf, max_steps=2500)
-        else:
-            sim.neighbours.build(sim.particles.x, sim.particles.kind)
-            for _ in range(200):
-                sim.step(sim.timestep(sim.umax))
+        sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "wall.model": "one-layer"}))
+        sim.advance_engine(np.inf, max_steps=2500)  # through the impact: the impermeability acts
         return sim
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
 
-@pytest.mark.parametrize("engine", [True, False])
-def test_one_layer_bit_identical_on_one_and_two_threads(engine):
-    """The engine (2500 steps, with impermeability activations) and the reference step (200)."""
+def test_one_layer_bit_identical_on_one_and_two_threads():
+    """2500 steps of the engine, with impermeability activations: positions, velocities,
+    pressures and the wall's diagnostics are the same bits on one and two threads."""
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 threads")
-    sa, sb = _one_layer_run(1, engine), _one_layer_run(2, engine)
+    sa, sb = _one_layer_run(1), _one_layer_run(2)
     a, b = sa.particles, sb.particles
     assert np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u) and np.array_equal(a.pressure, b.pressure)
-    assert np.array_equal(sa.wall_terms.wall_min, sb.wall_terms.wall_min)
-    assert np.array_equal(sa.wall_terms.contacts, sb.wall_terms.contacts)
-    if engine:
-        assert sa.wall_terms.contacts.sum() > 0
+    assert np.array_equal(sa.wall.wall_min, sb.wall.wall_min)
+    assert np.array_equal(sa.wall.contacts, sb.wall.contacts)
+    assert sa.wall.contacts.sum() > 0
 
 
 @pytest.mark.parametrize("case", ["dambreak", "hydrostatic"])

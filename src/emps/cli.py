@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+import numpy as np
 
 from emps.case.schema import CaseError
 
@@ -77,8 +80,6 @@ def cmd_cases(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from pathlib import Path
-
     from emps.runtime.checkpoint import CheckpointError
     from emps.case.schema import load_case
     from emps.runtime.simulation import Simulation
@@ -152,10 +153,106 @@ def cmd_sweep(args) -> int:
     return 1 if bad else 0
 
 
-def cmd_wallfit(args) -> int:
-    from emps.walls.one_layer.wallfit import wallfit_command
+def _wallfit_samples(case, t_end: float, every: int, progress=None):
+    """Run ``case`` with the multi-layer wall to ``t_end`` and sample, every ``every`` steps, the
+    removed layers' density at the fluid particles within the band of a wall, by direct summation
+    (a KD-tree over the removed layers). Returns ``(samples, points, z, model)``."""
+    from scipy.spatial import cKDTree
 
-    return wallfit_command(args)
+    from emps.case.schema import load_case
+    from emps.particles import FLUID
+    from emps.physics.kernel import weight_np
+    from emps.runtime.simulation import Simulation
+    from emps.walls.one_layer.model import OneLayerWall
+    from emps.walls.one_layer.wallfit import _below_wall_tops, classify
+
+    data = case.model_dump(mode="json")
+    data["wall"]["model"] = "particles"
+    data["time"]["end"] = t_end
+    multi = Simulation(load_case(data))
+    one = OneLayerWall(case)
+    l0, d = one.l0, one.dim
+    re_n = case.kernel.radius_density * l0
+    band = case.kernel.radius_density - 1.5
+    removed = one.geometry.virtual_points()
+    tree = cKDTree(removed)
+    p = multi.particles
+    pts = []
+    while multi.t < t_end * (1 - 1e-12):
+        multi.advance_engine(t_end, max_steps=every)
+        multi.check()
+        if multi.steps % every == 0:
+            xf = p.x[: p.n_fluid][p.kind[: p.n_fluid] == FLUID]
+            xf = xf[_below_wall_tops(one, xf)]
+            k, _ = classify(one.geometry, xf, band, d)
+            pts.append(xf[k > 0].copy())
+            if progress:
+                progress(multi.t)
+    x = np.concatenate(pts) if pts else np.zeros((0, d))
+    z = np.zeros(len(x))
+    for a, nb in enumerate(tree.query_ball_point(x, re_n)):
+        if nb:
+            r = np.sqrt(((removed[nb] - x[a]) ** 2).sum(axis=1))
+            z[a] = np.where(r < re_n, weight_np(r, re_n), 0.0).sum()
+    k, s = classify(one.geometry, x, band, d)
+    samples = {kk: (s[k == kk, :kk], z[k == kk]) for kk in range(1, d + 1)}
+    return samples, x, z, one, multi.steps
+
+
+def cmd_wallfit(args) -> int:
+    """``emps wallfit``: run the case with the multi-layer wall, fit the report's wall polynomials
+    (eq 19, 21) to the removed layers' density at the fluid particles (``walls.one_layer.wallfit``),
+    print them against the exact table and write them for ``wall.polynomial_file``."""
+    import sys
+
+    from emps.case.schema import load_case
+    from emps.physics.kernel import initial_number_density
+    from emps.runtime.results import RunUnstable
+    from emps.walls.one_layer.wallfit import REL_FLOOR, classify, exact_density, fit, monomials, relative_errors
+
+    case = load_case(args.case, args.overrides)
+    t_end = args.time if args.time is not None else min(case.time.end, 1.0)
+    if not t_end > 0:
+        raise CaseError(f"--time {args.time}: must be positive")
+    if args.every < 1:
+        raise CaseError(f"--every {args.every}: must be at least 1")
+    out = Path(args.out) if args.out else Path("runs") / case.case.name / "wallfit.json"
+    try:
+        samples, x, z, one, steps = _wallfit_samples(case, t_end, args.every)
+    except RunUnstable as e:
+        sys.stderr.write(f"emps: run unstable: {e}\n")
+        return 1
+    d = one.dim
+    n0 = initial_number_density(case.kernel.radius_density, d)
+    poly = fit(samples, d, case.kernel.radius_density, one.equivalent_total_layers, n0,
+               f"emps wallfit {case.case.name}: particles run to t = {t_end:g} s, every {args.every} steps")
+    z_exact = exact_density(one, x) if len(x) else np.zeros(0)
+    k, _ = classify(one.geometry, x, case.kernel.radius_density - 1.5, d)
+    names = {1: "one wall (eq 19)", 2: "two walls (eq 21)", 3: "three walls"}
+    print(f"emps wallfit: {case.case.name}, {d}D, l0 = {one.l0:g} m, re_n = {case.kernel.radius_density:g} l0, "
+          f"{one.equivalent_total_layers} wall layers; {steps} steps to t = {t_end:g} s, {len(z)} samples")
+    print("Z = removed layers' number density at a fluid particle; s = distance to the wall line / l0")
+    for kk, c in sorted(poly.coefs.items()):
+        terms = " + ".join(f"({v:.6g})" + "".join(f" s{a + 1}^{e}" if e > 1 else (f" s{a + 1}" if e else "")
+                                                   for a, e in enumerate(ex)) for v, ex in zip(c, monomials(kk)))
+        print(f"  {names[kk]}: Z = {terms}".replace("s1", "s" if kk == 1 else "s1"))
+    print(f"max relative error |Z - Z_run| / Z_run (samples with Z_run >= {REL_FLOOR:.0%} n0), and max |Z - Z_run| / n0:")
+    print(f"  {'':18s} {'samples':>8s} {'polynomial':>12s} {'exact table':>12s} {'poly / n0':>10s} {'table / n0':>10s}")
+    for kk in sorted(poly.coefs):
+        sel = k == kk
+        rel_t, abs_t = relative_errors(z[sel], z_exact[sel], n0)
+        print(f"  {names[kk]:18s} {poly.n_samples[kk]:8d} {poly.max_rel_error[kk]:11.3%} {rel_t:11.4%} "
+              f"{poly.max_abs_error[kk]:9.3%} {abs_t:9.4%}")
+    for kk in range(1, d + 1):
+        if kk not in poly.coefs:
+            print(f"  {names[kk]}: too few samples to fit ({len(samples.get(kk, ([], []))[1])})")
+    from emps.outputs.files import write_json
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, poly.to_json())
+    print(f"wrote {out} (use: --set wall.density_function=polynomial --set wall.polynomial_file={out})")
+    return 0
+
 
 
 def cmd_bench(args) -> int:

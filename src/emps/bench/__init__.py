@@ -132,7 +132,7 @@ def _host_line(h: dict | None, when: str) -> str:
 
 
 def default_walls() -> list[str]:
-    from emps.case.schema import WALL_MODELS
+    from emps.walls import WALL_MODELS
 
     return list(WALL_MODELS)
 
@@ -143,14 +143,12 @@ def table(rows: list[dict]) -> str:
             f"{'B/particle':>10s}")
     lines = [head, "-" * len(head)]
     for r in rows:
-        wall = r["wall"] + ("" if r.get("engine", True) else "*")
+        wall = r["wall"]
         lines.append(f"{r['l0_m']:8.5f} {r['radius']:5.1f} {wall:>10s} {r['threads']:3d} {r['particles']:9d} "
                      f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} {r['particle_steps_per_s'] / 1e6:11.2f} "
                      f"{r['ns_per_particle_step']:9.1f} {r['cpu_ns_per_particle_step']:7.0f} {r['rebuilds']:8d} "
                      f"{r['peak_rss_MB']:8.0f} "
                      f"{r['emps_bytes_per_particle']:10.0f}")
-    if any(not r.get("engine", True) for r in rows):
-        lines.append("* reference step (the wall model has no fast-engine terms yet)")
     return "\n".join(lines)
 
 
@@ -198,7 +196,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--radii", type=float, nargs="+", default=list(RADII), metavar="R", help="re / l0 of all operators")
     p.add_argument("--threads", type=int, nargs="+", default=list(THREADS), metavar="N")
     p.add_argument("--walls", nargs="+", default=None, metavar="MODEL",
-                   help="wall models (default: all; those without fast-engine terms run on the reference step)")
+                   help="wall models (default: all)")
     p.add_argument("--steps", type=int, default=300, help="timed steps per configuration (default 300)")
     p.add_argument("--warmup", type=int, default=20, help="untimed steps before (default 20)")
     p.add_argument("--repeat", type=int, default=1, help="runs per configuration; the fastest is kept")
@@ -207,7 +205,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def validate(args) -> None:
-    from emps.case.schema import WALL_MODELS, CaseError
+    from emps.case.schema import CaseError
+    from emps.walls import WALL_MODELS
 
     if args.sizes is None:
         args.sizes = list(SIZES_3D if args.case == "dambreak3d" else SIZES)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emps.case.geometry import domain_bounds
+from emps.geometry.lattice import domain_bounds
 from emps.case.schema import Case
 from emps.physics.kernel import LatticeConstants
 from emps.physics.operators import GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian_coefficient

@@ -15,12 +15,10 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from emps.errors import CaseError
 from emps.physics.operators import GRADIENT_MODELS, LAPLACIAN_MODELS
 from emps.physics.pressure import PRESSURE_MODELS
-
-
-class CaseError(ValueError):
-    """Bad case input; ``str(err)`` is the one-line message shown to the user."""
+from emps.walls import WALL_MODELS
 
 
 Positive = Annotated[float, Field(gt=0)]
@@ -116,13 +114,10 @@ class CollisionCfg(Section):
     restitution: Annotated[float, Field(ge=0, le=1)] = 0.2
 
 
-WALL_MODELS = ("particles", "one-layer")
-
-
 class WallCfg(Section):
     model: str = "particles"
     layers: Annotated[int, Field(ge=1, le=20)] | None = None  #: total wall + dummy layers (default: derived)
-    # one-layer wall only (walls/one_layer.py, docs/method.md)
+    # one-layer wall only (walls/one_layer/, docs/method.md)
     density_function: Literal["exact", "polynomial"] = "exact"  #: removed layers' density: lattice sum or eq 19/21
     polynomial_file: str | None = None  #: JSON written by `emps wallfit` (default: fitted at set-up)
     table_resolution: Annotated[int, Field(ge=2, le=64)] | None = None  #: table nodes per l0 (default 32 2D, 8 3D)

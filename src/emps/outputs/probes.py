@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from emps.neighbours.celllists import bin_static
+from emps.physics.kernel import weight
 from emps.physics.pairs import offset
 from emps.particles import FLUID, WALL
 
@@ -110,7 +111,7 @@ def _pressure_probes(xt, kind, pressure, order, points, normals, use_normal, rad
                 h += dx * g[a]
             if not r2 < r2max or (use_normal[q] and not side > 0.0):  # (NaN positions fail too)
                 continue
-            w = radius / max(math.sqrt(r2), floor) - 1.0
+            w = weight(max(math.sqrt(r2), floor), radius)
             sw[q] += w
             sp[q] += w * (pressure[j] - rho * h)
     out = np.zeros(m)

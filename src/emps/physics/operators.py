@@ -142,8 +142,7 @@ def gradient_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
         j = nbr[q]
         d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
         pmj = pmin[j] if model == GRAD_CMPS else 0.0
-        ir2 = 1.0 / r2
-        f = gradient_pair(model, pi, P[j], pmi, pmj) * (re * math.sqrt(ir2) - 1.0) * ir2  # f w(r) / r^2
+        f = gradient_pair(model, pi, P[j], pmi, pmj) * weight(math.sqrt(r2), re) / r2  # f w(r) / r^2
         f = f if in_support(r2, re2) else 0.0
         s0 += f * d0
         s1 += f * d1

@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -32,13 +32,12 @@ from emps import __version__
 from emps.runtime import checkpoint
 from emps.case.schema import resolved
 from emps.runtime.interrupt import StopRequest
+from emps.runtime.results import RunResult, RunUnstable
 from emps.outputs.files import CsvWriter, LineWriter, write_json
 from emps.outputs.snapshots import SnapshotWriter
 from emps.outputs.vtu import PvdWriter
 from emps.particles import OUT
 
-if TYPE_CHECKING:
-    from emps.runtime.simulation import RunResult
 
 
 class OutputFailed(RuntimeError):
@@ -78,9 +77,34 @@ class RunLoop:
         self.policy = checkpoint.Policy(case.checkpoint, time.monotonic)
 
     # -- starting ---------------------------------------------------------------------------
-    def _start(self, resume) -> None:
+    def _compile(self) -> float:
+        """Compile (or load from numba's cache) the kernels of this case; returns seconds. Runs
+        before the run's signal handler is installed, so that Ctrl-C stops a compile at once. A
+        compile that takes more than a second says what it is doing (once per case kind: the
+        kernels are cached for later runs)."""
+        sim = self.sim
+        wall = sim.case.wall.model
+        said = []
+
+        def note():
+            said.append(True)
+            print(f"compiling the {sim.case.case.dim}D kernels for the {wall} wall (once: about a minute on 2 cores; "
+                  "cached for later runs) ...", file=sys.stderr, flush=True)
+
+        timer = threading.Timer(1.0, note)
+        if self.progress:
+            timer.daemon = True
+            timer.start()
+        try:
+            seconds = sim.compile()
+        finally:
+            timer.cancel()
+        if said:
+            print(f"compiled in {seconds:.0f} s", file=sys.stderr, flush=True)
+        return seconds
+
+    def _start(self, resume, compile_s: float) -> None:
         sim, p, out = self.sim, self.sim.particles, self.out
-        compile_s = sim.compile()
         if resume is None:
             checkpoint.clear(out)
             p.number_density[: p.n_fluid] = sim._initial_density()
@@ -217,8 +241,6 @@ class RunLoop:
             self._after_advance(bar, steps0, c0)
 
     def run(self) -> RunResult:
-        from emps.runtime.simulation import RunUnstable
-
         sim, case, out = self.sim, self.sim.case, self.out
         resume = getattr(sim, "_resume", None)
         sim._resume = None
@@ -227,10 +249,11 @@ class RunLoop:
         seg_out0 = seg_ck0 = 0.0
         t0 = time.perf_counter()
         started = False
+        compile_s = self._compile()  # (a KeyboardInterrupt here ends the run before anything is written)
         self.stop.__enter__()
         sim.stop = self.stop
         try:
-            self._start(resume)
+            self._start(resume, compile_s)
             seg_out0, seg_ck0 = self.loop.output_s, self.loop.checkpoint_s
             t0 = time.perf_counter()
             started = True
@@ -296,8 +319,6 @@ class RunLoop:
         return self._finish(status, message, files)
 
     def _finish(self, status: str, message: str, files) -> RunResult:
-        from emps.runtime.simulation import RunResult
-
         sim, case, p, loop, out = self.sim, self.sim.case, self.sim.particles, self.loop, self.out
         prm = sim.params
         n_part = p.n_total - p.n_out

@@ -9,48 +9,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from emps.case.geometry import fluid_particles
+from emps.geometry.fluid import fluid_particles
 from emps.case.params import RunParameters
 from emps.case.schema import Case
 from emps.outputs.probes import ProbeSet
 from emps.particles import FLUID, Particles
 from emps.stepper.driver import J_CLAMPED, J_NACT, J_STEPS, LEFT_DOMAIN, S_T, S_UMAX, UNSTABLE
 from emps.stepper.engine import Engine
+from emps.runtime.results import RunResult, RunUnstable
 from emps.walls import WALL_MODELS
-
-
-class RunUnstable(RuntimeError):
-    """The run went unstable; the message says what and where."""
-
-
-@dataclass
-class RunResult:
-    summary: dict
-    probes: dict[str, np.ndarray] = field(default_factory=dict)
-    out: Path | None = None
-
-    @property
-    def status(self) -> str:
-        return self.summary["status"]
-
-    @property
-    def exit_code(self) -> int:
-        """The CLI's exit code for this run: 0 completed, 1 unstable or failed, 130/143 interrupted."""
-        from emps.runtime.interrupt import EXIT_CODES
-
-        status = self.summary["status"]
-        if status == "completed":
-            return 0
-        if status == "interrupted":
-            import signal
-
-            return EXIT_CODES.get(getattr(signal, self.summary.get("signal") or "SIGINT"), 130)
-        return 1
 
 
 class Simulation:
@@ -216,7 +187,7 @@ class Simulation:
 
     def run(self, out: str | Path | None = None, progress: bool = True) -> RunResult:
         """Run to ``time.end`` (or ``time.max_steps``), writing outputs and checkpoints in ``out``
-        (default ``runs/<case name>``, or the resumed run's folder); see ``runloop``.
+        (default ``runs/<case name>``, or the resumed run's folder); see ``runtime.loop``.
 
         The summary's status is ``completed``, ``unstable`` (NaN, runaway speed, too many particles
         out), ``interrupted`` (SIGINT/SIGTERM: the step is finished and checkpointed) or ``failed``

@@ -27,6 +27,7 @@ from emps.validation.reference import MM_FRONT_N2_2, load_reference
 from emps.particles import FLUID
 from emps.outputs.probes import PressureProbe
 from emps.validation import metrics as M
+from emps.validation.base import PEAK_AVERAGE_S, Validator, _plt, _save, averaged_peak_metric, metric
 from emps.validation.rundata import RunData
 
 KO_EXP = "koshizuka1995_exp_front_pysph.csv"
@@ -45,58 +46,11 @@ LOB_LEVEL = {
 IMPACT_THRESHOLD, IMPACT_WINDOW = 0.1, 1.0
 #: Dam-break front bound (Z RMS against Martin & Moyce), the issue's acceptance figure.
 FRONT_RMS_BOUND = 0.15
-PEAK_AVERAGE_S = 0.010  # s, the running mean of the averaged peaks (docs/validation.md, "Impact peaks")
 #: Lobovsky P1 first-impact peak: within 30 % of the experiment's (the issue's acceptance figure;
 #: peaks of single realisations scatter by tens of per cent between repetitions, Lobovsky 2014).
 P1_PEAK_BOUND = 0.30
 #: Hydrostatic p_A: mean within 5 % of rho g h (the report's resolution, docs/method.md).
 P_A_BOUND = 0.05
-
-
-def metric(value, unit: str, definition: str, reference=None, error=None, bound=None, relative: bool = False) -> dict:
-    """One entry of ``validation.json``; NaN (nothing to compare) is written as null and fails a bound."""
-    m = {"value": _f(value), "unit": unit, "definition": definition}
-    if reference is not None:
-        m["reference"] = _f(reference)
-        if error is None:
-            error = (value / reference - 1.0) if relative else (value - reference)
-        m["error"] = _f(error)
-        m["error_kind"] = "relative (value / reference - 1)" if relative else "value - reference"
-    if bound is not None:
-        e = m.get("error", m["value"])
-        m["bound"] = bound
-        m["pass"] = e is not None and abs(e) <= bound
-    return m
-
-
-def averaged_peak_metric(sim, ref, window: float, width: float, unit: str, what: str) -> dict:
-    """The metric of an impact's peak at a time resolution ``width`` (``metrics.averaged_peak``):
-    ``sim`` and ``ref`` are (t, p, impact time), both records averaged alike; information only."""
-    return metric(M.averaged_peak(*sim, window, width), unit,
-                  f"{what}, both records averaged alike (the peak at the time resolution at which the weakly "
-                  "compressible model's impact load is repeatable; information only)",
-                  reference=M.averaged_peak(*ref, window, width), relative=True)
-
-
-def _f(v):
-    v = float(v)
-    return v if math.isfinite(v) else None  # JSON has no NaN
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path) -> None:
-    """Lay out, write and close a figure of ``_plt()``."""
-    fig.tight_layout()
-    fig.savefig(path)
-    _plt().close(fig)
 
 
 def _column(case):
@@ -105,23 +59,6 @@ def _column(case):
     a = b.max[0] - b.min[0]
     h = b.max[-1] - b.min[-1]
     return a, h, float(np.linalg.norm(case.fluid.gravity)), case.fluid.density
-
-
-class Validator:
-    name = ""
-    title = ""
-    #: metrics worth plotting against a swept parameter
-    key_metrics: tuple[str, ...] = ()
-
-    def metrics(self, rd: RunData) -> dict[str, dict]:
-        raise NotImplementedError
-
-    def plots(self, rd: RunData, folder: Path) -> list[tuple[str, str]]:
-        """Write PNGs into ``folder``; return (caption, file name) pairs."""
-        return self.overlay([("simulation", rd)], folder)
-
-    def overlay(self, runs: list[tuple[str, RunData]], folder: Path) -> list[tuple[str, str]]:
-        raise NotImplementedError
 
 
 # -- surge fronts -----------------------------------------------------------------------------
@@ -461,10 +398,3 @@ class Hydrostatic(Validator):
         return [_time_plot(runs, folder, "p_A", "p_A.png", "p_A at the bottom centre (report's Graphic 1)", theory=th),
                 _time_plot(runs, folder, "p_A", "p_A_zoom.png", "p_A, another scale (report's Graphic 2)", theory=th,
                            ylim=(0.85 * th, 1.1 * th))]
-
-
-VALIDATORS: dict[str, Validator] = {v.name: v for v in (DamBreak(), KoshizukaOka(), Lobovsky(), Hydrostatic())}
-
-from emps.validation.spheric2 import SphericTest2  # noqa: E402  (it builds on this module's helpers)
-
-VALIDATORS[SphericTest2.name] = SphericTest2()

@@ -413,7 +413,7 @@ def sweep_plots(root: Path, variants, rows, pairs, validator) -> list[str]:
         names += [f for _, f in validator.overlay(runs, folder)]
     if len(pairs) == 1 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pairs[0][1]):
         key = pairs[0][0]
-        from emps.validation.cases import _plt, _save
+        from emps.validation.base import _plt, _save
 
         plt = _plt()
         ok = [rows[v.name] for v in variants if v.name in rows and rows[v.name]["status"] == "completed"]

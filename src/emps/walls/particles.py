@@ -4,7 +4,7 @@ Wall particles do not move and have zero velocity; they take part in the pressur
 the viscous term. Their pressure is not computed from their own number density (they are fixed,
 so they cannot compress like the fluid next to them) but, as in the report, "by summation of fluid
 particles in their neighbourhoods": the kernel average of the surrounding fluid pressures with the
-hydrostatic correction (``operators.wall_pressure``). Dummy particles behind them only count in
+hydrostatic correction (``physics.pairs.carried_average``). Dummy particles behind them only count in
 the fluid's number density.
 
 Layer counts are derived from the radii, never fixed: a fluid particle next to the wall (at l0/2
@@ -25,7 +25,8 @@ from types import SimpleNamespace
 import numpy as np
 from numba import njit
 
-from emps.case.geometry import tank_shell
+from emps.geometry.lattice import tank_shell
+from emps.geometry.obstacles import cell_depths, obstacle_boxes
 
 
 def layers_needed(radius: float) -> int:
@@ -86,8 +87,6 @@ class ParticleWall:
     def build(self) -> tuple[np.ndarray, np.ndarray]:
         """(wall positions, dummy positions), each ``[m, d]`` in m: the tank's, then the obstacles'
         (``walls.obstacles``: boxes filled to the same depths)."""
-        from emps.walls.obstacles import obstacle_particles
-
         pts, layer = tank_shell(self.tank, self.l0, self.total_layers)
         ow, od = obstacle_particles(self.case, self.wall_layers, self.total_layers)
         return (np.concatenate([pts[layer <= self.wall_layers], ow]),
@@ -95,3 +94,14 @@ class ParticleWall:
 
     def describe(self) -> dict:
         return {"model": self.name, "wall_layers": self.wall_layers, "dummy_layers": self.total_layers - self.wall_layers}
+
+
+def obstacle_particles(case, wall_layers: int, total_layers: int) -> tuple[np.ndarray, np.ndarray]:
+    """Multi-layer wall particles of all obstacles: (wall ``[m, d]``, dummy ``[k, d]``), m."""
+    d = case.case.dim
+    walls, dummies = [np.zeros((0, d))], [np.zeros((0, d))]
+    for box in obstacle_boxes(case):
+        pts, depth = cell_depths(box)
+        walls.append(pts[depth <= wall_layers])
+        dummies.append(pts[(depth > wall_layers) & (depth <= total_layers)])
+    return np.concatenate(walls), np.concatenate(dummies)

@@ -17,7 +17,7 @@ lattice of ``walls.lattice``). ``WallGeometry.tank`` describes the built-in open
 particles inside its surface, its removed layers), for cases with obstacles.
 
 Per-particle quantities (distance to each element, facing or not) are computed by the compiled
-``element_distance`` from the positions at every step.
+``walls.one_layer.terms._element_distance`` from the positions at every step.
 """
 
 from __future__ import annotations
@@ -25,9 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
-from emps.case.geometry import cells, tank_shell
+from emps.geometry.lattice import cells, tank_shell
 from emps.walls.one_layer.lattice import box_difference, index_boxes_to_faces
 
 
@@ -252,31 +251,3 @@ class WallGeometry:
             for j in range(counts[a]):
                 facing[:, a] &= x @ edges[a, j, :d] >= edges[a, j, d] - 1e-12
         return s, facing
-
-
-@njit(inline="always", cache=True)
-def plane_distance(x, i, planes, e):
-    """Signed distance (m) of particle i to the plane of element e, > 0 on the fluid side."""
-    d = x.shape[1]
-    s = -planes[e, d]
-    for k in range(d):
-        s += planes[e, k] * x[i, k]
-    return s
-
-
-@njit(inline="always", cache=True)
-def element_distance(x, i, planes, edges, counts, e):
-    """``(s, out2)`` for particle i and element e: signed plane distance (m, > 0 on the fluid side)
-    and the squared distance (m^2) of its projection outside the element's edges (0 when facing)."""
-    d = x.shape[1]
-    s = -planes[e, d]
-    for k in range(d):
-        s += planes[e, k] * x[i, k]
-    out2 = 0.0
-    for j in range(counts[e]):
-        v = edges[e, j, d]
-        for k in range(d):
-            v -= edges[e, j, k] * x[i, k]
-        if v > 0.0:
-            out2 += v * v
-    return s, out2

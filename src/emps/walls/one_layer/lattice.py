@@ -40,8 +40,10 @@ from functools import lru_cache
 import numpy as np
 from numba import njit, prange
 
+from emps.physics.kernel import weight
+from emps.physics.operators import LAP_HIGHER, LAP_STANDARD, laplacian_weight
+
 COMP_DENSITY, COMP_LAPLACIAN, COMP_G = 0, 1, 2
-LAP_STANDARD, LAP_HIGHER = 0, 1
 #: table geometry ``tab`` (in units of l0): y0, h, n (nodes per axis), y_per, re_max, n_per_l0
 TAB_Y0, TAB_H, TAB_N, TAB_YPER, TAB_REMAX, TAB_NPL = range(6)
 
@@ -53,14 +55,6 @@ def n_components(dim: int) -> int:
 def default_nodes_per_l0(dim: int) -> int:
     """Table nodes per l0: 32 in 2D (2.4 MB at re = 3.5 l0), 8 in 3D (24 MB)."""
     return 32 if dim == 2 else 8
-
-
-@njit(inline="always", cache=True)
-def _lap_pair(model, r, re):
-    v = 0.0
-    if r < re and r > 0.0:
-        v = re / r - 1.0 if model == LAP_STANDARD else re / (r * r * r)
-    return v
 
 
 @njit(parallel=True, cache=True)
@@ -95,10 +89,11 @@ def _fill_table(dim, n, y0, h, re_n, re_l, re_g, lap_model, mmax, table):
                         continue
                     r = math.sqrt(r2)
                     if r < re_n:
-                        acc[COMP_DENSITY] += re_n / r - 1.0
-                    acc[COMP_LAPLACIAN] += _lap_pair(lap_model, r, re_l)
+                        acc[COMP_DENSITY] += weight(r, re_n)
+                    if r < re_l:
+                        acc[COMP_LAPLACIAN] += laplacian_weight(lap_model, r2, re_l)
                     if r < re_g:
-                        f = (re_g / r - 1.0) / r2
+                        f = weight(r, re_g) / r2
                         q = COMP_G + dim
                         for k in range(dim):
                             acc[COMP_G + k] += f * rel[k]
@@ -126,86 +121,6 @@ def orthant_table(dim: int, re_n: float, re_l: float, re_g: float, lap_model: in
     _fill_table(dim, n, y0, h, re_n, re_l, re_g, lap_model, mmax, table)
     tab = np.array([y0, h, float(n), y_per, re_max, float(nodes_per_l0)])
     return table, tab
-
-
-@njit(inline="always", cache=True)
-def _axis_index(yk, tab):
-    """Node index and fraction along one axis, folding the periodic range; -1 if out of reach."""
-    y0 = tab[TAB_Y0]
-    i = -1
-    f = 0.0
-    if yk >= y0:
-        y_per = tab[TAB_YPER]
-        if yk >= y_per + 1.0:
-            yk = y_per + ((yk - y_per) % 1.0)
-        s = (yk - y0) * tab[TAB_NPL]
-        i = int(math.floor(s))
-        n = int(tab[TAB_N])
-        if i >= n - 1:
-            i = n - 2
-        f = s - i
-    return i, f
-
-
-@njit(inline="always", cache=True)
-def orthant_add(d, ya, yb, yc, table, tab, sign, c0, c1, out):
-    """``out[c0:c1] += sign * O(y)`` by multilinear interpolation; ``y = (ya, yb[, yc])`` in l0
-    units. (Scalars, no allocation; single exit: early returns inside inlined functions misbehave
-    in numba prange bodies.)"""
-    n = int(tab[TAB_N])
-    i0, f0 = _axis_index(ya, tab)
-    i1, f1 = _axis_index(yb, tab)
-    i2, f2 = 0, 0.0
-    if d == 3:
-        i2, f2 = _axis_index(yc, tab)
-    if i0 >= 0 and i1 >= 0 and i2 >= 0:
-        if d == 2:
-            base = i0 * n + i1
-            w00 = (1.0 - f0) * (1.0 - f1)
-            w01 = (1.0 - f0) * f1
-            w10 = f0 * (1.0 - f1)
-            w11 = f0 * f1
-            for c in range(c0, c1):
-                out[c] += sign * (w00 * table[base, c] + w01 * table[base + 1, c]
-                                  + w10 * table[base + n, c] + w11 * table[base + n + 1, c])
-        else:
-            nn = n * n
-            base = (i0 * n + i1) * n + i2
-            for corner in range(8):
-                a = (corner >> 2) & 1
-                b = (corner >> 1) & 1
-                e = corner & 1
-                wt = (f0 if a else 1.0 - f0) * (f1 if b else 1.0 - f1) * (f2 if e else 1.0 - f2)
-                if wt != 0.0:
-                    q = base + a * nn + b * n + e
-                    for c in range(c0, c1):
-                        out[c] += sign * wt * table[q, c]
-
-
-@njit(inline="always", cache=True)
-def box_sums(x, i, boxes, dens_only, table, tab, l0, c0, c1, out):
-    """Add the tabulated sums over every virtual box near ``x[i]`` to ``out[c0:c1]`` (l0 = 1
-    units; the caller scales). Returns True when a box is in reach."""
-    d = x.shape[1]
-    reach = tab[TAB_REMAX] * l0
-    hit = False
-    for b in range(boxes.shape[0]):
-        far = False
-        for k in range(d):
-            if x[i, k] < boxes[b, 0, k] - reach or x[i, k] > boxes[b, 1, k] + reach:
-                far = True
-        if far or (dens_only[b] and c0 > COMP_DENSITY):
-            continue
-        hit = True
-        e1 = COMP_DENSITY + 1 if dens_only[b] else c1
-        for s in range(1 << d):
-            ya = (x[i, 0] - boxes[b, s & 1, 0]) / l0
-            yb = (x[i, 1] - boxes[b, (s >> 1) & 1, 1]) / l0
-            yc = (x[i, d - 1] - boxes[b, (s >> 2) & 1, d - 1]) / l0
-            par = (s & 1) + ((s >> 1) & 1) + (((s >> 2) & 1) if d == 3 else 0)
-            sign = -1.0 if par & 1 else 1.0
-            orthant_add(d, ya, yb, yc, table, tab, sign, c0, e1, out)
-    return hit
 
 
 def box_difference(outer, inner) -> list[tuple[list[int], list[int]]]:
@@ -241,31 +156,4 @@ def index_boxes_to_faces(boxes, l0: float, origin=None) -> np.ndarray:
     for b, (lo, hi) in enumerate(boxes):
         out[b, 0] = o + np.asarray(lo) * l0
         out[b, 1] = o + (np.asarray(hi) + 1) * l0
-    return out
-
-
-def direct_sums(points: np.ndarray, x: np.ndarray, re_n: float, re_l: float, re_g: float, lap_model: int) -> np.ndarray:
-    """Reference: the same components by direct summation over ``points`` ``[m, d]`` at each of
-    ``x`` ``[k, d]`` (tests and ``emps wallfit``). Physical units (m)."""
-    d = x.shape[1]
-    out = np.zeros((len(x), n_components(d)))
-    for a, xi in enumerate(x):
-        rel = points - xi
-        r = np.sqrt((rel**2).sum(axis=1))
-        ok = r > 0
-        rel, r = rel[ok], r[ok]
-        wn = np.where(r < re_n, re_n / r - 1.0, 0.0)
-        if lap_model == LAP_STANDARD:
-            wl = np.where(r < re_l, re_l / r - 1.0, 0.0)
-        else:
-            wl = np.where(r < re_l, re_l / r**3, 0.0)
-        f = np.where(r < re_g, (re_g / r - 1.0) / r**2, 0.0)
-        out[a, COMP_DENSITY] = wn.sum()
-        out[a, COMP_LAPLACIAN] = wl.sum()
-        q = COMP_G + d
-        for k in range(d):
-            out[a, COMP_G + k] = (f * rel[:, k]).sum()
-            for l in range(k, d):
-                out[a, q] = (f * rel[:, k] * rel[:, l]).sum()
-                q += 1
     return out

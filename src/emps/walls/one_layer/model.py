@@ -2,7 +2,7 @@
 
 Only the first layer of wall particles is kept: fixed ``WALL`` particles, with zero velocity, whose
 pressure is the kernel average of the fluid pressures around them with the hydrostatic correction
-(``operators.wall_pressure``, the same formula as the multi-layer wall). The layers behind it are
+(``physics.pairs.carried_average``, the same formula as the multi-layer wall). The layers behind it are
 removed; their effect on a fluid particle ``i`` is restored from its position by exact sums over
 their virtual lattice (``walls.lattice``), evaluated in compiled code at every step:
 
@@ -44,10 +44,11 @@ from collections import namedtuple
 
 import numpy as np
 
-from emps.case.geometry import cells
+from emps.geometry.lattice import cells
 from emps.walls.one_layer import terms as T
 from emps.walls.one_layer.geometry import WallGeometry
-from emps.walls.one_layer.lattice import LAP_HIGHER, LAP_STANDARD, default_nodes_per_l0, orthant_table
+from emps.physics.operators import LAP_HIGHER, LAP_STANDARD
+from emps.walls.one_layer.lattice import default_nodes_per_l0, orthant_table
 from emps.walls.particles import layers_needed
 
 #: entries of ``WallData.prm``
@@ -80,7 +81,7 @@ class OneLayerWall:
         self.total_layers = 1  # particles actually built: the domain bounds follow them
         self.geometry = WallGeometry.tank(case.geometry.tank, self.l0, self.equivalent_wall_layers,
                                           self.equivalent_total_layers)
-        from emps.walls.obstacles import obstacle_boxes
+        from emps.geometry.obstacles import obstacle_boxes
 
         for box in obstacle_boxes(case):  # geometry.obstacles (walls/obstacles.py)
             self.geometry.add_box_obstacle(box.lo, box.hi, self.equivalent_wall_layers, self.equivalent_total_layers,
@@ -118,16 +119,18 @@ class OneLayerWall:
 
     def wall_data(self, params, exact: bool = False) -> WallData:
         """Geometry, tables and constants of the terms for a run with ``RunParameters`` ``params``
-        (``exact``: the exact table even where the case asks for the report's polynomials)."""
+        (``exact``: the exact table even where the case asks for the report's polynomials;
+        ``params`` None: only the removed layers' sums are wanted, the run's constants stay 0)."""
         case, l0, d = self.case, self.l0, self.dim
         t = self._table_terms()
         prm = t["prm"]
         prm[P_LAPSCALE] = 1.0 if case.laplacian.model == "standard" else 1.0 / l0**2
-        prm[P_RHO] = params.density
-        prm[P_REG] = params.re_gradient
-        prm[P_FLOOR] = params.floor
         prm[P_DMIN] = self.min_distance
-        prm[P_REST] = params.restitution
+        if params is not None:
+            prm[P_RHO] = params.density
+            prm[P_REG] = params.re_gradient
+            prm[P_FLOOR] = params.floor
+            prm[P_REST] = params.restitution
         poly_exp = np.zeros((0, 3), np.int64)
         poly_coef = np.zeros((3, 20))
         if self.density_function == "polynomial" and not exact:

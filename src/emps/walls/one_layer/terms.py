@@ -1,57 +1,35 @@
-"""Per-particle wall terms of the fast engine (``emps.engine``): the plug-in point of wall models.
+"""The one-layer wall's terms in the step (eq 19-29): the only implementation of them.
 
-The engine's pair passes sum over listed neighbours only. A wall model that represents (part of)
-the wall by functions of the distance to the wall instead of particles (the one-layer wall,
-eq 19-29) adds its per-particle terms here; each function is inlined into the pass that calls
-it, after the sum over neighbours of fluid particle ``i``:
+The passes call them through ``emps.walls.hooks`` (code 1), after their own sums over the listed
+neighbours of fluid particle ``i``; the model class (``walls.one_layer.model.OneLayerWall``) builds
+their data. Per particle, from its position, without per-particle buffers:
 
-- ``density_term``   -> added to n_i (eq 5) at the predicted positions x** (pass ``density``);
-- ``laplacian_term`` -> added to the *unscaled* Laplacian sum of i at x^k (pass ``predict``;
-  the engine multiplies the sum by ``2d / (n0 lambda0)`` afterwards);
-- ``collision_term`` -> velocity change of i by the wall at x* (pass ``density``), returned with
-  a flag that is True when it is non-zero (the engine then moves i by dt times it, Jacobi-style,
-  like the pair collisions);
-- ``gradient_term``  -> added to the *unscaled* pressure-gradient sum of i at x** (pass
-  ``correct``; the engine multiplies by ``d / n0``); it gets i's list range of wall particles
-  (``nbr[qa:qb]``), the neighbourhood minimum ``pmin`` and the gradient model;
-- ``constrain_term`` -> a constraint on i's own position and velocity, applied right after the
-  position update of the predictor (x*, ``record`` False) and of the corrector (x^{k+1},
-  ``record`` True: diagnostics go to the slot ``slot``, the particle's original index). It
-  writes only column ``i`` of ``X``, ``U`` and the particle's own diagnostics slot.
+- ``density``: the removed layers' number density Z_n (eq 19-21) at x* / x**, from the tabulated
+  orthant sums (``walls.one_layer.lattice``) or the report's fitted polynomials;
+- ``laplacian``: eq 26 with a wall at rest, ``(0 - u_i) Z_l(x_i)``, unscaled, at x^k;
+- ``gradient``: the removed layers as pressure points (eq 27-29), unscaled, at x**: in closed form
+  from the tabulated moments G and M and the first-layer wall particles' pressures carried to
+  x_i (``P~``), or point by point where some point's pressure would be negative;
+- ``collision``: none;
+- ``constrain``: ``f_imp`` (eq 27), after the position updates; with ``record`` it keeps the
+  closest approach and the activations per particle (by original index).
 
-Arguments: ``code`` selects the wall model (``WALL_TERMS``; 0 = none, the multi-layer particle
-wall, whose walls are all in the lists); ``D`` is the dimension (a compile-time constant in the
-engine); ``X``, ``U`` ``[D, n]`` positions and velocities, ``P`` ``[n]`` pressures of the
-current stage; ``wf`` (float64, 2-D) and ``wi`` (int64, 2-D) hold the model's data (tables,
-boxes, elements, parameters, diagnostics), built by the wall model's ``engine_data()`` and passed
-through unchanged. Vector terms return three components (the third is ignored in 2D). Apart from
-``constrain_term`` the functions only read, and none depends on the particle order (the engine
-re-sorts the fluid at list rebuilds).
+Each term first looks up a coarse near-wall mask (``MASK_*``, built by the model at set-up) so
+that particles away from the walls, most of them, skip it after one look-up.
 
-The one-layer terms are ordinary compiled functions called from the hooks, not inlined into the
-passes: that keeps the passes' compilation short, and inlining their inner loops into a
-``prange`` body with a reduction trips a numba bug (numba/numba#10132, "unexpected cycle in
-lookup()").
-Numba's cache does not track this module for the engine's passes that inline the hooks (it keys a
-function on its own file only); emps therefore keeps the cache in a folder named by a hash of all
-its sources (``emps/__init__.py``), so that an edit here starts a fresh cache instead of loading
-passes with the old hooks.
+The one-layer terms' inner functions (``_ol_*``) are ordinary compiled functions called from the
+inlined terms, not inlined into the passes: that keeps the passes' compilation short, and
+inlining their inner loops into a ``prange`` body with a reduction trips a numba bug
+(numba/numba#10132, "unexpected cycle in lookup()").
 
-**One-layer wall (code 1).** The same terms as the reference step's hooks in
-``walls/one_layer.py`` (docs/method.md, "Walls", "one-layer"), evaluated per particle from its
-position, without per-particle buffers: the removed layers' tabulated sums (number density at
-x**, Laplacian weight at x^k, gradient moments G and M at x**), the pressure points' term of
-eq 27-29 from the first-layer wall particles in i's list, and ``f_imp`` as ``constrain_term``.
-Layout of ``wf`` ``[rows, n_comp]``: rows ``0..T-1`` the orthant table itself (``walls.lattice``),
-then one row per virtual box (lower then upper cell faces), one per element plane (n, o), one per
-element edge (e, c; ``M`` rows per element), the table geometry ``tab``, the parameters ``E_*``
-(4 per row), the polynomial coefficients (4 per row) and the closest-approach diagnostic
-(``n_comp`` per row, by original particle index). ``wi``: row 0 the header ``H_*``; rows 1..
-column 0 the density-only flags of the boxes, column 1 the edge counts of the elements, columns
-2-4 the polynomial exponents; then the impermeability counts (``WI_W`` per row, by original index),
-then the near-wall mask (``WI_W`` cells per row): a grid over the walls whose cells hold which of
-the terms can be non-zero there (``MASK_*``), so that particles away from the walls, most of them,
-skip the terms after one look-up.
+Layout of ``wf`` ``[rows, n_comp]``: rows ``0..T-1`` the orthant table itself, then one row per
+virtual box (lower then upper cell faces), one per element plane (n, o), one per element edge
+(e, c; ``M`` rows per element), the table geometry ``tab``, the parameters ``E_*`` (4 per row),
+the polynomial coefficients (4 per row) and the closest-approach diagnostic (``n_comp`` per row,
+by original particle index). ``wi``: row 0 the header ``H_*``; rows 1.. column 0 the density-only
+flags of the boxes, column 1 the edge counts of the elements, columns 2-4 the polynomial
+exponents; then the impermeability counts (``WI_W`` per row, by original index), then the
+near-wall mask (``WI_W`` cells per row).
 """
 
 from __future__ import annotations
@@ -60,6 +38,7 @@ import math
 
 from numba import njit
 
+from emps.physics.kernel import weight
 from emps.physics.pairs import carried_sums
 
 # wi header (row 0)
@@ -89,7 +68,7 @@ def _prm(wf, wi, k):
 
 @njit(inline="always", **KW)
 def _axis(yk, y0, y_per, npl, n):
-    """Node index and fraction along one table axis (``lattice._axis_index``); -1 out of reach."""
+    """Node index and fraction along one table axis ; -1 out of reach."""
     i = -1
     f = 0.0
     if yk >= y0:
@@ -195,7 +174,7 @@ def _coords(D, i, X):
 @njit(inline="always", **KW)
 def _element_distance(D, wf, wi, e, x0, x1, x2):
     """(signed plane distance, squared distance of the projection outside the edges) of the
-    point to element e (``walls.geometry.element_distance``)."""
+    point to element e ."""
     rp = wi[0, H_RPLANE] + e
     s = -wf[rp, D] + wf[rp, 0] * x0 + wf[rp, 1] * x1
     if D > 2:
@@ -216,7 +195,7 @@ def _element_distance(D, wf, wi, e, x0, x1, x2):
 @njit(**KW)
 def _poly_density(D, wf, wi, x0, x1, x2):
     """Eq 19 / 21 (three walls in 3D): the fitted cubic of the sorted distances (in l0) to the
-    walls within the band; 0 away from walls, never negative (``one_layer._poly_density``)."""
+    walls within the band; 0 away from walls, never negative ."""
     l0 = _prm(wf, wi, E_L0)
     band = _prm(wf, wi, E_BAND)
     s0 = s1 = s2 = math.inf
@@ -294,7 +273,7 @@ def _ol_laplacian(D, i, X, U, wf, wi):
 @njit(inline="always", **KW)
 def _box_range(wf, r, D, k, xk, reach, l0):
     """Index range [m0, m1] of the lattice points of the box in wf row r along axis k within
-    ``reach`` of xk (``one_layer._box_range``)."""
+    ``reach`` of xk ."""
     lo = wf[r, k]
     nk = int(round((wf[r, D + k] - lo) / l0))
     m0 = max(0, int(math.ceil((xk - reach - lo) / l0 - 0.5)))
@@ -354,7 +333,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
             a = -pmin[i]
         else:
             a = P[i] - 2.0 * pmin[i]
-        # the lowest pressure point within reach (one_layer._lowest_point_pressure); the points lie
+        # the lowest pressure point within reach ; the points lie
         # in the cube of half-width re around x_i, so p_wall - rho re sum|g_k| bounds it from
         # below: when that bound is positive (a margin covers rounding), the search is skipped
         low = math.inf
@@ -407,7 +386,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
                             h = g0 * e0 + g1 * e1 + g2 * e2
                             if rr < re2 and rr > 0.0:
                                 pv = max(p_wall + rho * h, 0.0)
-                                f = (a + pv) * (re / math.sqrt(rr) - 1.0) / rr
+                                f = (a + pv) * weight(math.sqrt(rr), re) / rr
                                 r0 += f * e0
                                 r1 += f * e1
                                 r2_ += f * e2
@@ -416,7 +395,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
 
 @njit(**KW)
 def _ol_constrain(D, i, X, U, slot, record, wf, wi):
-    """``f_imp`` (``one_layer.impermeability_kernel``): a particle facing a wall element closer
+    """``f_imp`` : a particle facing a wall element closer
     than d_min goes back to d_min and reverses (1 + e) of its velocity towards the wall; with
     ``record`` the closest approach before the correction and the activations are kept."""
     x0, x1, x2 = _coords(D, i, X)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emps.case.geometry import cells
+from emps.geometry.lattice import cells
 
 _TOL = 1e-9
 
@@ -78,17 +78,6 @@ def cell_depths(box: Box) -> tuple[np.ndarray, np.ndarray]:
         if high:
             depth = np.minimum(depth, box.n[k] - idx[:, k])
     return box.lo + (idx + 0.5) * box.l0, depth
-
-
-def obstacle_particles(case, wall_layers: int, total_layers: int) -> tuple[np.ndarray, np.ndarray]:
-    """Multi-layer wall particles of all obstacles: (wall ``[m, d]``, dummy ``[k, d]``), m."""
-    d = case.case.dim
-    walls, dummies = [np.zeros((0, d))], [np.zeros((0, d))]
-    for box in obstacle_boxes(case):
-        pts, depth = cell_depths(box)
-        walls.append(pts[depth <= wall_layers])
-        dummies.append(pts[(depth > wall_layers) & (depth <= total_layers)])
-    return np.concatenate(walls), np.concatenate(dummies)
 
 
 def outside_obstacles(x: np.ndarray, boxes: list[Box], l0: float) -> np.ndarray:

@@ -25,34 +25,6 @@ def block_particles(lo, hi, l0: float) -> np.ndarray:
     return np.stack([g.ravel() for g in grid], axis=1)
 
 
-def fluid_particles(case) -> np.ndarray:
-    """Fluid lattice points of the case's blocks, on the tank's lattice, outside every obstacle.
-
-    A block's ends are rounded to the nearest tank lattice lines (``round(min / l0)``,
-    ``round(max / l0)``; a block starting at 0 fills ``cells(max, l0)`` cells as before) and
-    clipped to the tank as re-meshed, so that fluid never overlaps the tank's wall particles
-    when the tank's size is not a multiple of l0 (a column at the far end of the MARIN tank)."""
-    from emps.walls.obstacles import obstacle_boxes, outside_obstacles
-
-    l0 = case.resolution.l0
-    n_tank = [cells(t, l0) for t in case.geometry.tank]
-    blocks = []
-    for b in case.geometry.fluid:
-        i0 = [min(max(0, int(round(v / l0))), n - 1) for v, n in zip(b.min, n_tank)]
-        i1 = [min(max(a + 1, int(round(v / l0))), n) for a, v, n in zip(i0, b.max, n_tank)]
-        blocks.append(block_particles(np.asarray(i0) * l0, np.asarray(i1) * l0, l0))
-    x = np.concatenate(blocks)
-    x = x[outside_obstacles(x, obstacle_boxes(case), l0)]
-    if len(x) == 0:
-        from emps.case.schema import CaseError
-
-        raise CaseError("key 'geometry.fluid': every fluid particle lies inside an obstacle (geometry.obstacles)")
-    # blocks that touch or overlap must not duplicate particles
-    key = np.round(x / l0 * 2).astype(np.int64)
-    _, first = np.unique(key, axis=0, return_index=True)
-    return x[np.sort(first)]
-
-
 def tank_shell(tank, l0: float, layers: int) -> tuple[np.ndarray, np.ndarray]:
     """Lattice points of the tank walls, ``layers`` deep, on every side but the top.
 

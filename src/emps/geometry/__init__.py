@@ -1,0 +1,2 @@
+"""The particle lattice of a case: the tank and its wall layers, fluid blocks, box obstacles and the domain
+bounds (``lattice``, ``obstacles``). Particles sit at ``(i + 1/2) l0``; sizes are re-meshed at l0."""
