@@ -10,16 +10,17 @@ __version__ = "0.1.0"
 
 
 def _numba_cache_dir() -> str:
-    """The folder of numba's compiled-code cache, named by a hash of the emps source files that
-    define compiled functions (those with numba's decorator in them).
+    """The folder of numba's compiled-code cache, named by a hash of the emps sources that define
+    compiled code: files with numba's decorators (``njit``, ``overload``) and the ``__init__.py``
+    of their packages (the registries, e.g. ``walls.WALL_TERMS``, that compile-time dispatch reads).
 
-    numba keys a cached function on its own source file only, but the engine inlines functions of
-    other modules (``walls/terms.py``, ``pressure.py``, ...): after an edit there, or an upgrade
-    that changes only those files, numba would load a stale engine (seen to crash). One folder per
-    state of those sources makes any change of compiled code start a fresh cache; an edit of pure
-    Python (the CLI, the run loop, validation) keeps it. Older folders beyond the newest
-    three are removed when they have not been used for a week. ``NUMBA_CACHE_DIR`` set by the
-    user wins."""
+    numba keys a cached function on its own source file only, but the passes inline functions of
+    other modules (the physics' row functions, the wall models' terms through ``walls.hooks``):
+    after an edit there, or an upgrade that changes only those files, numba would load stale
+    passes (seen to crash). One folder per state of those sources makes any change of compiled
+    code start a fresh cache; an edit of pure Python (the CLI, the run loop, validation) keeps it.
+    Older folders beyond the newest three are removed when they have not been used for a week.
+    ``NUMBA_CACHE_DIR`` set by the user wins."""
     import hashlib
     import os
     import time
@@ -31,12 +32,16 @@ def _numba_cache_dir() -> str:
     for root, dirs, names in os.walk(here):
         dirs[:] = [d for d in dirs if d != "__pycache__"]  # the caches themselves: thousands of files
         files += [os.path.join(root, n) for n in names if n.endswith(".py")]
+    sources = {}
     for f in sorted(files):
         with open(f, "rb") as fh:
-            src = fh.read()
-        if b"@" + b"njit" in src:  # (spelt in two parts so that this file itself is not counted)
-            h.update(os.path.relpath(f, here).encode())
-            h.update(src)
+            sources[f] = fh.read()
+    # (the markers are spelt in two parts so that this file itself is not counted)
+    compiled = {f for f, src in sources.items() if b"@" + b"njit" in src or b"@" + b"overload" in src}
+    compiled |= {os.path.join(os.path.dirname(f), "__init__.py") for f in compiled} & set(sources)
+    for f in sorted(compiled):
+        h.update(os.path.relpath(f, here).encode())
+        h.update(sources[f])
     base = here / "__pycache__"
     if not os.access(here, os.W_OK) and not os.access(base, os.W_OK):
         base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "emps"

@@ -1,4 +1,4 @@
-"""Neighbour lists of the fast engine: a fixed cell grid, fluid re-sorted by cell, padded lists.
+"""Neighbour lists of the stepper: a fixed cell grid, fluid re-sorted by cell, padded lists.
 
 At each rebuild the active fluid particles are re-sorted by cell (counting sort, stable, so the
 order is a pure function of the positions and the previous order: the same on any number of
@@ -153,6 +153,8 @@ def _scan_block(D, X, i, ci, dims, reach, r2max, start, items, use_items, nbr, b
 @njit(inline="always", cache=True)
 def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt,
                wall_wall):
+    """Row i's list: fluid, then wall, then dummy neighbours within ``sqrt(r2max)`` (m), segment ends
+    in ``cnt[0:3, i]``; wall rows skip dummies (and walls unless ``wall_wall``). Returns the row length."""
     ci = cell_of(X, i, lo, inv_h, dims)
     m = 0
     for c in range(3):  # fluid, wall, dummy neighbours (one inlined scan: smaller code, faster compile)

@@ -151,6 +151,7 @@ def pressure_of(n, code, prm):
 
 @njit(cache=True)
 def _evaluate(n, code, prm, out):
+    """``out[i] = P(n[i])`` (Pa), serially (``PressureModel.evaluate``)."""
     for i in range(n.size):
         out[i] = pressure_of(n[i], code, prm)
 

@@ -136,8 +136,7 @@ def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, 
     ``D`` (dimension) and ``W`` (wall model code) are compile-time constants. ``dt_given > 0``
     forces that step (``Simulation.step``); otherwise dt follows ``time_step``. ``max_phases > 0``
     pauses after that many stages (tests). A list row that outgrows ``stride`` returns
-    ``REBUILD`` (Python grows the lists). Releases the GIL (the writer thread writes output files
-    meanwhile)."""
+    ``REBUILD`` (Python grows the lists). Releases the GIL."""
     literally(D)
     literally(W)
     half_skin2 = prm.half_skin * prm.half_skin

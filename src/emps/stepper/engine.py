@@ -37,16 +37,19 @@ def compiled(D: int, W: int):
     @njit(cache=True, nogil=True)
     def advance(X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist, ids,
                 nbr, cnt, stride, prm, st, si, wf, wi, grid, t_stop, max_steps, dt_given, max_phases):
+        """``driver.advance`` with D and W as constants."""
         return driver.advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist,
                               ids, nbr, cnt, stride, prm, st, si, wf, wi, grid, t_stop, max_steps, dt_given,
                               max_phases)
 
     @njit(cache=True)
     def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi):
+        """``passes.density_rows`` with D and W as constants."""
         passes.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi)
 
     @njit(cache=True)
     def resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si, grid, early):
+        """``driver.resort`` with D as a constant."""
         return driver.resort(D, X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si,
                              grid, early)
 

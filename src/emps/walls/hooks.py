@@ -74,6 +74,7 @@ def wall_constrain(W, D, i, X, U, slot, record, wf, wi):
 
 @overload(wall_density, inline="always", prefer_literal=True)
 def _density(W, D, i, X, wf, wi):
+    """Typing of ``wall_density``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
@@ -86,6 +87,7 @@ def _density(W, D, i, X, wf, wi):
 
 @overload(wall_laplacian, inline="always", prefer_literal=True)
 def _laplacian(W, D, i, X, U, wf, wi):
+    """Typing of ``wall_laplacian``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
@@ -98,6 +100,7 @@ def _laplacian(W, D, i, X, U, wf, wi):
 
 @overload(wall_gradient, inline="always", prefer_literal=True)
 def _gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+    """Typing of ``wall_gradient``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
@@ -110,6 +113,7 @@ def _gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
 
 @overload(wall_collision, inline="always", prefer_literal=True)
 def _collision(W, D, i, X, U, dist, restitution, wf, wi):
+    """Typing of ``wall_collision``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
@@ -122,6 +126,7 @@ def _collision(W, D, i, X, U, dist, restitution, wf, wi):
 
 @overload(wall_constrain, inline="always", prefer_literal=True)
 def _constrain(W, D, i, X, U, slot, record, wf, wi):
+    """Typing of ``wall_constrain``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None

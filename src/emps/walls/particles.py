@@ -37,26 +37,31 @@ def layers_needed(radius: float) -> int:
 # -- its terms: none, every layer is made of particles (emps.walls.hooks) ---------------------------
 @njit(inline="always", cache=True)
 def _no_density(D, i, X, wf, wi):
+    """No wall number density: the wall is all particles."""
     return 0.0
 
 
 @njit(inline="always", cache=True)
 def _no_laplacian(D, i, X, U, wf, wi):
+    """No wall Laplacian term."""
     return 0.0, 0.0, 0.0
 
 
 @njit(inline="always", cache=True)
 def _no_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+    """No wall gradient term."""
     return 0.0, 0.0, 0.0
 
 
 @njit(inline="always", cache=True)
 def _no_collision(D, i, X, U, dist, restitution, wf, wi):
+    """No wall collision (the pair collisions see the wall particles)."""
     return 0.0, 0.0, 0.0, False
 
 
 @njit(inline="always", cache=True)
 def _no_constraint(D, i, X, U, slot, record, wf, wi):
+    """No constraint on the particle's position."""
     pass
 
 

@@ -59,6 +59,8 @@ def default_nodes_per_l0(dim: int) -> int:
 
 @njit(parallel=True, cache=True)
 def _fill_table(dim, n, y0, h, re_n, re_l, re_g, lap_model, mmax, table):
+    """Every node of the orthant table: the sums of the pair functions over the orthant's lattice
+    points within reach (``table[node, comp]``, units of l0), one node per parallel iteration."""
     re_max = max(re_n, max(re_l, re_g))
     ncomp = table.shape[1]
     total = n**dim

@@ -63,6 +63,7 @@ KW = dict(cache=True, error_model="numpy", fastmath={"reassoc", "nsz", "contract
 # -- accessors -----------------------------------------------------------------------------------
 @njit(inline="always", **KW)
 def _prm(wf, wi, k):
+    """Parameter ``E_*`` number k of the packed data."""
     return wf[wi[0, H_RPRM] + k // PER_ROW, k % PER_ROW]
 
 
@@ -168,6 +169,7 @@ def _pick(D, s, a, b, c, n):
 
 @njit(inline="always", **KW)
 def _coords(D, i, X):
+    """Position of particle i (m; the third is 0 in 2D)."""
     return X[0, i], X[1, i], (X[2, i] if D > 2 else 0.0)
 
 
