@@ -24,6 +24,7 @@ GATHERS = 1 << 16  #: random indices per pass
 
 @njit(cache=True)
 def _gather_sum(a, idx, passes):
+    """``passes`` times the sum of ``a[idx]``: a gather loop like the passes' neighbour loops."""
     s = 0.0
     for _ in range(passes):
         for k in range(idx.size):
