@@ -102,6 +102,38 @@ def test_one_step_equals_the_oracle(overrides, need_collision):
     assert ref.collided.any() or not need_collision
 
 
+def test_one_step_at_the_wall_equals_the_oracle():
+    """The wall terms that a flow step rarely exercises, from a state set up for them (20 steps into
+    the coarse dam break, then two fluid particles of the left column changed, the lists rebuilt):
+    particle A is thrown at the wall (0.6 l0 in one step) and collides with the wall particle facing
+    it (the whole normal velocity reflected, not half as against fluid); particle B is put 0.3 l0
+    from a wall particle, moving away from it (no collision), so that at x** the pair is closer than
+    the 0.5 l0 floor of the wall-pressure average. One engine step gives the oracle's step to
+    rounding (module docstring), with A as the only colliding particle."""
+    sim = Simulation(load_case("dambreak", COARSE))
+    sim.advance_engine(math.inf, max_steps=20)
+    p, prm = sim.particles, sim.params
+    l0 = prm.l0
+    dt = oracle.time_step(prm, sim.umax)
+    fluid = np.nonzero(p.kind == FLUID)[0]
+    a = fluid[np.argmin(np.hypot(p.x[fluid, 0] - 0.5 * l0, p.x[fluid, 1] - 0.2))]
+    b = fluid[np.argmin(np.hypot(p.x[fluid, 0] - 0.5 * l0, p.x[fluid, 1] - 0.3))]
+    walls = np.arange(p.n_fluid, p.n_list)
+    wb = walls[np.argmin(np.hypot(p.x[walls, 0] + 0.5 * l0, p.x[walls, 1] - p.x[b, 1]))]
+    p.u[a] = (-0.6 * l0 / dt, 0.0)
+    p.x[b] = p.x[wb] + (0.3 * l0, 0.0)
+    p.u[b] = (0.1, 0.0)
+    ida, idb, idw = p.ids[a], p.ids[b], p.ids[wb]
+    sim.engine.rebuild()  # the positions were changed outside the engine
+    x, u, kind = _state(sim)
+    sim.step(dt)
+    ref = oracle.step(x, u, kind, prm, dt)
+    _compare(sim, ref, "wall")
+    assert _engine_collided(sim) == set(np.nonzero(ref.collided)[0].tolist()) == {ida}
+    assert np.linalg.norm(ref.x_star[idb] - ref.x_star[idw]) < prm.floor  # the floor was in use
+    assert ref.pressure[idw] > 0
+
+
 def test_many_steps_follow_the_oracle():
     """300 steps from rest (through the first collisions near step 281 and ~25 list rebuilds with
     fluid re-sorting), engine and oracle each choosing dt from their own |u|max: the flows agree to
@@ -147,9 +179,10 @@ def test_collided_particles_get_the_density_at_their_moved_positions():
 
 
 def test_outputs_are_in_input_order(tmp_path):
-    """A run with re-sorting writes particles in their original order: the VTU at t = 0 is the
-    initial lattice in input order (bit for bit), the last one the final state mapped back
-    through ``ids`` (VTU stores float32 positions: 6e-8 m at 1 m)."""
+    """A run with re-sorting writes particles in their original order: the VTU at t = 0 (written
+    after the first list build has already re-sorted the fluid by cell) is the initial lattice in
+    input order, the last one the final state mapped back through ``ids``; both bit for bit (VTU
+    stores float64)."""
     over = {"time.end": 0.1, "output.vtu": True, "output.vtu_interval": 0.05}
     case = load_case("dambreak", {**COARSE, **over})
     first = Simulation(case).particles  # never stepped: slots are the input order
@@ -163,8 +196,9 @@ def test_outputs_are_in_input_order(tmp_path):
     np.testing.assert_array_equal(fields["kind"], first.kind)
     last, fl = read_vtu_points(tmp_path / "a" / "vtu" / "particles_00002.vtu")
     o = p.slots_in_input_order()
-    np.testing.assert_allclose(last[:, :2], p.x[o], atol=1e-7, rtol=0)
-    np.testing.assert_allclose(fl["pressure"], p.pressure[o], rtol=1e-6, atol=1e-3)
+    np.testing.assert_array_equal(last[:, :2], p.x[o])
+    np.testing.assert_array_equal(fl["pressure"], p.pressure[o])
+    np.testing.assert_array_equal(fl["velocity"][:, :2], p.u[o])
     s = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert s["steps"] == sim.steps and s["derived"]["neighbour_builds"] > 1
 

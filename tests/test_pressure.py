@@ -61,3 +61,23 @@ def test_hyperbolic_zero_at_n_fs_and_eq18_values():
 def test_default_reference_pressure_matches_sound_speed():
     m = model("hyperbolic", delta=0.25)
     assert m.bulk_modulus == pytest.approx(RHO * C**2, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", list(PRESSURE_MODELS))
+def test_kernel_params_is_the_named_tuple_the_compiled_law_reads(name):
+    """``kernel_params()`` is a ``PressureParams`` named tuple whose fields are the model's own
+    constants (rho c^2 or A, n0, beta n0, n_fs, n_inf), and the compiled ``pressure_of`` with it
+    gives ``evaluate``'s values (both the same code: equal bit for bit)."""
+    from emps.physics.pressure import PressureParams, pressure_of
+
+    m = model(name, surface_threshold=0.97)
+    prm = m.kernel_params()
+    assert isinstance(prm, PressureParams)
+    assert prm.n0 == N0 and prm.n_surface == pytest.approx(0.97 * N0, rel=1e-15)
+    if name == "linear":
+        assert (prm.pressure_scale, prm.n_fs, prm.n_inf) == (RHO * C**2, 0.0, 0.0)
+    else:
+        assert (prm.pressure_scale, prm.n_fs, prm.n_inf) == (m.a, m.n_fs, m.n_inf)
+    n = np.linspace(0.9, 1.2, 31) * N0
+    assert [pressure_of(v, m.code, prm) for v in n] == m.evaluate(n).tolist()
+    assert m.evaluate(np.array([1.1 * N0]))[0] > 0

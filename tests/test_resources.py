@@ -46,12 +46,14 @@ def test_estimate_counts_particles_exactly_and_bounds_the_arrays(name, over):
     assert est.neighbours == pytest.approx(resources.NEIGHBOUR_MARGIN * ball, rel=1e-12)
     # the ball's volume is above its lattice count by 10-13 % at these radii, the margin adds 15 %
     assert exact < ball < 1.15 * exact
-    sim.neighbours.build(p.x, p.kind)
-    sim.step(sim.timestep(0.0))
-    held = [p.x, p.u, p.kind, p.pressure, p.number_density, sim.neighbours.nbr_off, sim.neighbours.nbr,
-            sim.neighbours.x_ref, sim._lap, sim._grad, sim._ubuf, sim._speed, sim._pmin, sim._nstar]
-    assert np.diff(sim.neighbours.nbr_off).max() <= est.neighbours
-    assert sum(a.nbytes for a in held) <= est.run_bytes
+    sim.advance_engine(math.inf, max_steps=1)  # lists built, every buffer of the step in use
+    eng = sim.engine
+    assert eng.cnt[2, : p.n_list].max() <= est.neighbours  # the longest list (a fluid row)
+    # every array the particles and the engine hold (x and u are views of xt and ut)
+    held = {id(a): a for a in [p.xt, p.ut, p.kind, p.pressure, p.number_density, p.ids]}
+    held.update({id(a): a for a in vars(eng).values() if isinstance(a, np.ndarray)})
+    held.update({id(a): a for a in vars(eng.grid).values() if isinstance(a, np.ndarray)})
+    assert sum(a.nbytes for a in held.values()) <= est.run_bytes
 
 
 def test_refused_before_any_array_is_allocated(monkeypatch):
