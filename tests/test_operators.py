@@ -351,3 +351,15 @@ def test_collision_row_exchanges_the_normal_velocity(dim):
         # beyond the collision distance: nothing
         du, hit = _collision_all(X, U, nbr, a, b, b, 0.29, e)
         assert not hit.any() and not du.any()
+
+
+@pytest.mark.parametrize("dim,radius", RADII)
+@pytest.mark.parametrize("model", list(GRADIENT_MODELS))
+def test_every_gradient_model_gives_zero_for_a_uniform_pressure(make_lattice, dim, radius, model):
+    """Every entry of the gradient registry: a uniform pressure exerts no force at an interior
+    lattice point (the lattice is symmetric; min and cmps subtract P_min = P). Rounding of ~100
+    terms of 1e5 Pa."""
+    lat = make_lattice(dim, 2 * int(np.ceil(radius)) + 1, radius)
+    p = np.full(lat.n, 1.0e5)
+    g = _grad(lat, p, radius, model, dim)
+    np.testing.assert_allclose(g[lat.c], 0.0, atol=ROUNDING * 1e5)
