@@ -3,8 +3,8 @@
 message and exit 1. Never a traceback, a hang or a crash.
 
 Bounded in time: tiny geometries, ``time.max_steps = 3`` appended to every command (it overrides
-any fuzzed value), no PNG pictures, and a memory limit of 30 MB (``EMPS_MAX_MEMORY``) so that a
-fuzzed resolution that would need millions of particles is refused before anything is allocated.
+any fuzzed value), no PNG pictures nor animation, and a memory limit of 30 MB (``EMPS_MAX_MEMORY``)
+so that a fuzzed resolution that would need millions of particles is refused before anything is allocated.
 """
 
 import contextlib
@@ -24,7 +24,7 @@ from pydantic import BaseModel
 from emps.cli import main
 from emps.case.schema import Case, load_case, resolved
 
-BOUND = ["--set", "time.max_steps=3", "--set", "output.snapshots=false"]
+BOUND = ["--set", "time.max_steps=3", "--set", "output.snapshots=false", "--set", "output.animation=false"]
 FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow],
                 derandomize=True)  # the same examples on every run: the default suite stays reproducible
 
@@ -272,3 +272,38 @@ def test_the_fuzz_harness_sees_all_three_outcomes():
     assert code == 2 and "memory" in err
     code, err = run_case_text(toml_dump(base_case(2)), ["--set", "stability.max_velocity=1e-9"])
     assert code == 1 and "unstable" in err
+
+
+STRICT = [  # (--set, key): a value of the wrong type is refused, not converted (issue 17, item 7)
+    ('resolution.l0="0.01"', "resolution.l0"),
+    ("time.end=true", "time.end"),
+    ("output.vtu=1", "output.vtu"),
+    ('output.snapshots="false"', "output.snapshots"),
+    ("neighbours.interval=12.0", "neighbours.interval"),
+    ("time.max_steps=true", "time.max_steps"),
+    ('geometry.tank=["0.864", 0.48]', "geometry.tank.0"),
+    ("fluid.gravity=[0, false]", "fluid.gravity.1"),
+]
+
+
+@pytest.mark.parametrize("setting,key", STRICT)
+def test_strict_types_exit_2_naming_the_key(setting, key):
+    code, err = run_cli(["run", "dambreak", "--quiet", "--out", "/nonexistent/never", "--set", setting])
+    check_outcome(code, err)
+    assert code == 2 and f"key '{key}'" in err and "must be" in err, err
+
+
+def test_strict_types_keep_integers_for_floats_and_python_containers():
+    # an integer where a float is expected is a number (TOML writes 1 for 1.0); tuples and numpy
+    # scalars from the Python API are taken as lists and numbers
+    import numpy as np
+
+    c = load_case("dambreak", {"time.end": 1, "geometry.tank": (np.float64(0.9), 1), "neighbours.interval": np.int64(6)})
+    assert c.time.end == 1.0 and c.geometry.tank == [0.9, 1.0] and c.neighbours.interval == 6
+
+
+@pytest.mark.parametrize("l0", ["1e-300", "1e-30", "1e-15"])
+def test_absurdly_small_l0_says_so_without_nan(l0):
+    code, err = run_cli(["run", "dambreak", "--quiet", "--out", "/nonexistent/never", "--set", f"resolution.l0={l0}"])
+    check_outcome(code, err)
+    assert code == 2 and "resolution.l0" in err and "astronomically" in err and "nan" not in err.lower(), err

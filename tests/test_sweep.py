@@ -162,3 +162,27 @@ def test_every_validated_case_runs_and_reports(case, tmp_path):
         assert doc["metrics"]["front_rms_Z"]["value"] == pytest.approx(0.012 / 0.216, rel=1e-9)
     if case == "lobovsky":  # no impact yet: null, and the bound is not met
         assert doc["metrics"]["P1_first_peak"]["value"] is None and doc["metrics"]["P1_first_peak"]["pass"] is False
+
+
+def test_dask_is_an_optional_extra_loaded_only_by_scheduler(tmp_path, capsys, monkeypatch):
+    # the default install has no Dask: pyproject lists it only in the [dask] extra
+    import tomllib
+    from pathlib import Path
+
+    proj = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    assert not any(d.startswith("distributed") or d.startswith("dask") for d in proj["dependencies"])
+    assert any(d.startswith("distributed") for d in proj["optional-dependencies"]["dask"])
+    assert not any("distributed" in d or "dask" in d for d in proj["optional-dependencies"]["test"])
+    # importing the command line and the sweep loads no Dask (a fresh interpreter)
+    r = subprocess.run([sys.executable, "-c", "import sys, emps.cli, emps.validation.sweep; "
+                        "print(any(m.split('.')[0] in ('dask', 'distributed') for m in sys.modules))"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr
+    # without Dask, --scheduler is refused in one line that says how to install it
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    code = main(["sweep", "hydrostatic", "--quiet", "--out", str(tmp_path / "s"), "--param", "pressure.delta=0.1",
+                 "--scheduler", "tcp://127.0.0.1:1"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--scheduler" in err and 'pip install -e ".[dask]"' in err and "--workers" in err, err
+    assert not (tmp_path / "s").exists()

@@ -105,7 +105,7 @@ def test_level_ignores_drops_reads_joined_jets_and_zero_when_dry():
     assert LevelProbe("h", [0.5], l0).sample(_Particles(np.vstack([body, drop]))) == 0.0  # dry floor
     # a plunging jet: a wall of water 20 layers high at columns 4-5, an arm at layer 19 reaching out
     # over columns 6-11, and 2 layers of water under it: an air pocket between. The gauge at column
-    # 9 sees the arm's top, 20 l0.
+    # 9 sees the arm's top, 20 l0 (the definition kept: outputs/probes.py says why)
     wall = _columns([20, 20], l0, x0=4 * l0)
     arm = _columns([1] * 6, l0, x0=6 * l0, y0=19 * l0)
     film = _columns([2] * 6, l0, x0=6 * l0)
@@ -114,6 +114,21 @@ def test_level_ignores_drops_reads_joined_jets_and_zero_when_dry():
     # the arm broken off (shifted up by 3 l0): a drop, not counted; the film is read
     x2 = np.vstack([_columns([12] * 4, l0), wall, arm + [0, 3 * l0], film])
     assert LevelProbe("h", [9.5 * l0], l0).sample(_Particles(x2)) == pytest.approx(2 * l0)
+
+
+def test_front_follows_a_detached_tip_on_the_floor_not_drops_in_the_air():
+    from emps.outputs.probes import FrontProbe
+
+    l0 = 0.01
+    body = _columns([10] * 10, l0)  # rightmost particle at 9.5 l0
+    tip = _columns([1] * 3, l0, x0=12 * l0)  # on the floor, its first centre 3 l0 ahead of the body's last
+    far = _columns([1] * 2, l0, x0=30 * l0)  # a puddle 15 l0 further: not the front
+    drop = np.array([[20.5 * l0, 5.5 * l0]])  # a drop in the air ahead
+    pr = FrontProbe("front", l0)
+    assert pr.sample(_Particles(body)) == pytest.approx(9.5 * l0)
+    assert pr.sample(_Particles(np.vstack([body, tip, far, drop]))) == pytest.approx(14.5 * l0)
+    assert pr.sample(_Particles(np.vstack([body, tip + [1.5 * l0, 0.0]]))) == pytest.approx(9.5 * l0)  # 4.5 l0 > 4 l0
+    assert pr.sample(_Particles(np.vstack([body, tip + [0.0, 2.0 * l0]]))) == pytest.approx(9.5 * l0)  # off the floor
 
 
 def test_level_probe_3d_and_skips_non_fluid():

@@ -26,8 +26,12 @@ NonNeg = Annotated[float, Field(ge=0)]
 
 
 class Section(BaseModel):
-    # inf and nan are never a valid physical input (TOML allows them; they would run forever or blow up)
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    # inf and nan are never a valid physical input (TOML allows them; they would run forever or blow up).
+    # Strict types: a number must be a number (an integer is accepted where a float is expected, but
+    # neither a string such as "0.01" nor a boolean), a boolean must be true or false, an integer
+    # must be an integer (not 3.0), a list a list; ``load_case`` turns Python tuples and numpy
+    # scalars into lists and plain numbers first, so the Python API takes them.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
 class CaseInfo(Section):
@@ -148,12 +152,24 @@ class GeometryCfg(Section):
 
 
 class Probe(Section):
-    name: str
+    name: str  #: a column of probes.csv: unique, not "t", without commas, quotes or control characters
     kind: Literal["pressure", "front", "level"]
     point: list[float] | None = None  #: m; pressure: the point; level: its horizontal position (d - 1)
     #: pressure probe on a wall face: the face's normal into the fluid; only the fluid particles on
     #: that side of the face's plane count (docs/method.md, "Probes")
     normal: list[float] | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _csv_safe(cls, v):
+        if not v or len(v) > 100 or v != v.strip():
+            raise ValueError("must be 1 to 100 characters, without leading or trailing spaces (a probes.csv column)")
+        if any(c in v for c in ",\"'") or not v.isprintable():
+            raise ValueError("must not hold a comma, a quote or a control character such as a newline "
+                             "(a probes.csv column)")
+        if v == "t":
+            raise ValueError("'t' is the time column of probes.csv; choose another name")
+        return v
 
     @model_validator(mode="after")
     def _point(self):
@@ -170,6 +186,8 @@ class OutputCfg(Section):
     snapshot_interval: Positive = 0.25  #: s (PNG pictures)
     vtu: bool = True
     snapshots: bool = True
+    #: animation.mp4 (or .gif) of the VTU frames at the end of the run (outputs/animation.py; needs vtu)
+    animation: bool = True
 
 
 class StabilityCfg(Section):
@@ -246,6 +264,12 @@ class Case(Section):
             if pr.point is not None and len(pr.point) != need:
                 what = " (the gauge's horizontal position)" if pr.kind == "level" else ""
                 raise _KeyError(f"probes.{k}.point", f"needs {need} components{what}")
+            # in the tank (its faces included: a sensor on a wall face sits on them); a level
+            # probe's point is horizontal, so only the horizontal sides count
+            tank = self.geometry.tank[:need]
+            if pr.point is not None and any(not (-1e-9 <= c <= t + 1e-9) for c, t in zip(pr.point, tank)):
+                raise _KeyError(f"probes.{k}.point", f"{pr.point} lies outside the tank {list(tank)} "
+                                "(a probe must lie inside the tank or on its faces)")
             if pr.normal is not None and (len(pr.normal) != d or not any(pr.normal)):
                 raise _KeyError(f"probes.{k}.normal", f"needs {d} components, not all zero")
         return self
@@ -256,6 +280,28 @@ class _KeyError(ValueError):
         super().__init__(msg)
         self.key = key
         self.msg = msg
+
+
+#: one-line messages of the strict type checks (pydantic's say "Input should be ...")
+_STRICT = {"float_type": "must be a number, not a string or a boolean",
+           "int_type": "must be an integer, not a string, a boolean or a decimal number",
+           "bool_type": "must be true or false, not a number or a string",
+           "string_type": "must be a string (in quotes)",
+           "list_type": "must be a list [...]"}
+
+
+def _plain(v: Any) -> Any:
+    """Python-API input made TOML-like for the strict schema: tuples become lists, numpy scalars
+    plain numbers (so that ``overrides={"geometry.tank": (1.0, 0.5)}`` still works)."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    if type(v).__module__ == "numpy" and hasattr(v, "item"):
+        if getattr(v, "ndim", 0):
+            return _plain(v.tolist())
+        return v.item()
+    return v
 
 
 def _format_validation(err: ValidationError) -> str:
@@ -272,6 +318,7 @@ def _format_validation(err: ValidationError) -> str:
         msg = msg[len("Value error, "):]
     if e["type"] == "missing":
         msg = "required key is missing"
+    msg = _STRICT.get(e["type"], msg)
     return f"key '{loc}': {msg}" + (f" (got {e['input']!r})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(e.get("input"), dict | list) else "")
 
 
@@ -356,7 +403,8 @@ def load_case(case: str | Path | dict, overrides: dict[str, Any] | list[str] | N
             k, v = o.split("=", 1)
             items.append((k.strip(), parse_value(v.strip())))
     for k, v in items:
-        apply_override(data, k, v)
+        apply_override(data, k, _plain(v))
+    data = _plain(data)
     data.setdefault("case", {})
     if isinstance(data["case"], dict):
         data["case"].setdefault("name", name)

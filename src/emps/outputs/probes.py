@@ -15,7 +15,11 @@ particles of a neighbouring face, whose pressure comes from water the sensor doe
 
 Front probe (m): the position of the surge front, measured from the inner face of the left wall
 (x = 0): the rightmost fluid particle of the largest cluster of fluid particles, two particles
-being linked when closer than 1.5 l0. Lone splash particles or detached drops do not count.
+being linked when closer than 1.5 l0, carried on along the floor: from there, the fluid particles
+near the floor (centres below 2 l0 above the tank floor) ahead of it are followed while each lies
+within 4 l0 (along x) of the last one. Lone splash particles and drops in the air do not count;
+the thin tip of the surge that breaks off the body but still slides on the floor does (it is the
+front an experiment films), so the front does not jump back when the tip detaches.
 
 Level probe (m): the water level at a horizontal position X (a wave gauge): the height of the
 highest particle of the main fluid body (the same largest cluster as the front probe's) whose
@@ -23,7 +27,12 @@ horizontal distance to X is below 0.75 l0 (a band one or two lattice columns wid
 under standing water), plus l0/2 (the half spacing that particle stands for), so a block of N
 layers on the floor reads N l0 exactly. Detached drops and spray do not count; a jet still joined
 to the body does, also above an air pocket (as a gauge looking down at the first surface would see
-it). 0 when no particle of the main body is in the band (dry).
+it). 0 when no particle of the main body is in the band (dry). A reading from the floor up (the
+first surface from below, as a resistive gauge reads it: the column followed upwards while each
+particle lies within 1.5-3.5 l0 of the one below) was tried against Lobovsky et al. (2014) on the
+lobovsky case's VTU frames and kept out: it follows H2 as well or better, but reads H4 (near the
+downstream wall, under the overturning return wave, where the 2D run traps more air than the
+experiment) much too low (RMS of h/H 0.17-0.21 against 0.09 with this definition).
 """
 
 from __future__ import annotations
@@ -211,27 +220,47 @@ def _main_body(xf, link):
     return mask
 
 
+#: front probe: the floor band (centres below it, in l0) and the largest gap (in l0) followed along it
+FRONT_FLOOR_BAND, FRONT_GAP = 2.0, 4.0
+
+
 def _fluid(particles) -> np.ndarray:
     xf = particles.x[: particles.n_fluid][particles.kind[: particles.n_fluid] == FLUID]
     return xf[np.isfinite(xf).all(axis=1)]  # a run that blew up still gets its last probe row
 
 
-def _body(particles, link) -> np.ndarray:
-    """Positions ``[m, d]`` of the main fluid body (empty without fluid)."""
-    xf = _fluid(particles)
+def _body(xf, link) -> np.ndarray:
+    """Positions ``[m, d]`` of the main fluid body of the fluid ``xf`` (empty without fluid)."""
     return xf[main_body(xf, link)] if len(xf) else xf
 
 
 class FrontProbe:
     def __init__(self, name, l0, axis=0):
         self.name = name
+        self.l0 = l0
         self.link = 1.5 * l0
         self.axis = axis
 
-    def sample(self, particles, body=None) -> float:
-        """The front; ``body`` (the main body's positions) is found here unless given."""
-        body = _body(particles, self.link) if body is None else body
-        return float(body[:, self.axis].max()) if len(body) else float("nan")
+    def sample(self, particles, body=None, xf=None) -> float:
+        """The front; ``xf`` (the fluid's positions) and ``body`` (the main body's) are found here
+        unless given."""
+        xf = _fluid(particles) if xf is None else xf
+        body = _body(xf, self.link) if body is None else body
+        return front_position(xf, body, self.l0, self.axis)
+
+
+def front_position(xf: np.ndarray, body: np.ndarray, l0: float, axis: int = 0) -> float:
+    """Front (module docstring) of the fluid ``xf`` ``[n, d]`` with main body ``body``; NaN without fluid."""
+    if not len(body):
+        return float("nan")
+    f = float(body[:, axis].max())
+    low = xf[xf[:, -1] < FRONT_FLOOR_BAND * l0, axis]
+    ahead = np.sort(low[low > f])  # followed from f while each step is at most FRONT_GAP l0
+    if len(ahead):
+        broken = np.nonzero(np.diff(ahead, prepend=f) > FRONT_GAP * l0 * (1 + 1e-12))[0]
+        k = int(broken[0]) if len(broken) else len(ahead)
+        f = float(ahead[k - 1]) if k else f
+    return f
 
 
 class LevelProbe:
@@ -242,9 +271,10 @@ class LevelProbe:
         self.link = 1.5 * l0  # as the front probe's
         self.band = 0.75 * l0
 
-    def sample(self, particles, body=None) -> float:
+    def sample(self, particles, body=None, xf=None) -> float:
         """The level; ``body`` (the main body's positions) is found here unless given."""
-        body = _body(particles, self.link) if body is None else body
+        if body is None:
+            body = _body(_fluid(particles) if xf is None else xf, self.link)
         return water_level(body, self.point, self.l0, self.band)
 
 
@@ -277,7 +307,7 @@ class ProbeSet:
 
     def sample(self, particles) -> list[float]:
         readings = iter(pressure_readings(self.pressure, particles, self._arrays) if self.pressure else [])  # one pass
-        shaped = self.shaped
-        body = _body(particles, shaped[0].link) if shaped else None  # found once for all front and level probes
-        return [float(next(readings)) if isinstance(p, PressureProbe) else p.sample(particles, body)
+        xf = _fluid(particles) if self.shaped else None  # found once for all front and level probes
+        body = _body(xf, self.shaped[0].link) if self.shaped else None
+        return [float(next(readings)) if isinstance(p, PressureProbe) else p.sample(particles, body, xf)
                 for p in self.probes]

@@ -1,6 +1,8 @@
 """PNG picture of a 3D run: a perspective view of the fluid coloured by pressure, beside a
 vertical slice through the middle of the tank's width (``SnapshotWriter`` draws these for 3D runs;
-``path`` is a file name or a binary file object)."""
+``path`` is a file name or a binary file object). The figure has a fixed size; ``box`` ((lo, hi),
+the run's fixed view: ``snapshots.view_box``) fixes the axes of both panels, so every picture of a
+run has the same frame; without it, the box of the particles shown."""
 
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ def _box_edges(lo, hi):
 
 
 def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str = "",
-                 boxes: list[tuple[list[float], list[float]]] = ()) -> None:
+                 boxes: list[tuple[list[float], list[float]]] = (), box=None) -> None:
     x, kind, p = particles.x, particles.kind, particles.pressure
     fluid = kind == FLUID
     walls = (kind == WALL) | (kind == DUMMY)
@@ -38,8 +40,11 @@ def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str =
     for lo, hi in boxes:
         for a, b in _box_edges(lo, hi):
             ax.plot(*zip(a, b), color="0.3", lw=0.8)
-    shown = x[walls | fluid] if (walls | fluid).any() else np.zeros((1, 3))
-    lo, hi = shown.min(axis=0), shown.max(axis=0)
+    if box is None:
+        shown = x[walls | fluid] if (walls | fluid).any() else np.zeros((1, 3))
+        lo, hi = shown.min(axis=0), shown.max(axis=0)
+    else:
+        lo, hi = np.asarray(box[0], dtype=np.float64), np.asarray(box[1], dtype=np.float64)
     span = np.maximum(hi - lo, 1e-9)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
@@ -57,6 +62,8 @@ def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str =
     ax2.scatter(x[walls & sl, 0], x[walls & sl, 2], s=size, c="0.6", marker="s", linewidths=0)
     ax2.scatter(x[fluid & sl, 0], x[fluid & sl, 2], s=size, c=p[fluid & sl], cmap="jet", vmin=0, vmax=pmax, linewidths=0)
     ax2.set_aspect("equal")
+    ax2.set_xlim(lo[0], hi[0])
+    ax2.set_ylim(lo[2], hi[2])
     ax2.set_xlabel("x (m)")
     ax2.set_ylabel("z (m)")
     ax2.set_title(f"slice y = {mid:.3f} m")

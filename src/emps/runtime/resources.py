@@ -35,6 +35,8 @@ from emps.case.schema import Case, CaseError
 
 #: neighbour indices are int32 (``neighbours.build_verlet``)
 MAX_PARTICLES = 2**31 - 1
+#: particle counts from this on are not printed as a number (l0 absurdly small for the geometry)
+ASTRONOMICAL = 1e15
 #: margin on the lattice count of neighbours: compression of the fluid near walls and in impacts
 NEIGHBOUR_MARGIN = 1.15
 
@@ -82,7 +84,7 @@ def estimate_memory(case: Case) -> MemoryEstimate:
     n_in = [_cells(t, l0) for t in case.geometry.tank]
     layers = _wall_layers(case)
     box = math.prod(n + 2 * layers for n in n_in[:-1]) * (n_in[-1] + layers)
-    n_wall = box - math.prod(n_in)
+    n_wall = box - math.prod(n_in) if math.isfinite(box) else math.inf  # (inf - inf would be NaN)
     # obstacles: at most every cell of each box is a wall or dummy particle (walls/obstacles.py)
     n_wall += sum(math.prod(_cells(hi - lo, l0) for lo, hi in zip(b.min, b.max)) for b in case.geometry.obstacles)
     k = case.kernel
@@ -164,7 +166,11 @@ def _gb(b: float) -> str:
 def check_memory(case: Case) -> MemoryEstimate:
     """Refuse (CaseError) a case that would need more memory than the limit; returns the estimate."""
     est = estimate_memory(case)
-    if not math.isfinite(est.n_total) or est.n_total > MAX_PARTICLES:
+    if not est.n_total < ASTRONOMICAL:  # (also NaN or inf: never printed as a count)
+        raise CaseError(f"key 'resolution.l0': l0 = {case.resolution.l0:g} m is far too small for this geometry: it "
+                        f"would need astronomically many particles (more than {ASTRONOMICAL:.0e}; emps can index "
+                        f"{MAX_PARTICLES:,})")
+    if est.n_total > MAX_PARTICLES:
         raise CaseError(f"key 'resolution.l0': the geometry at l0 = {case.resolution.l0:g} m needs about "
                         f"{est.n_total:.3g} particles, more than emps can index ({MAX_PARTICLES:,})")
     limit, src = memory_limit(case)

@@ -53,6 +53,13 @@ P1_PEAK_BOUND = 0.30
 P_A_BOUND = 0.05
 
 
+def curve_metric(value, unit: str, definition: str, bound=None) -> dict:
+    """A figure of the difference between a simulated and a reference curve (RMS, bias, largest
+    |difference|): its reference is 0, a perfect match, so the report's reference column is filled
+    and ``error`` is the figure itself (the data compared with are named in the definition)."""
+    return metric(value, unit, definition + "; reference 0 (a perfect match)", reference=0.0, bound=bound)
+
+
 def _column(case):
     """Width a, height, gravity |g| and density of the case's (first) fluid column."""
     b = case.geometry.fluid[0]
@@ -76,13 +83,14 @@ def _front_metrics(rd: RunData, ref: dict, what: str, z_max: float | None, bound
         Te, Ze = Te[sel], Ze[sel]
     e = M.curve_error(T, Z, Te, Ze)
     rng = f"Z_ref <= {z_max:g}" if z_max is not None else "its whole range"
-    base = (f"surge front Z = z/a (z: rightmost particle of the largest fluid cluster, from the back wall) against "
+    base = (f"surge front Z = z/a (z: the front probe, the rightmost particle of the largest fluid cluster carried on "
+            f"along the floor, from the back wall) against "
             f"{what} at equal T = n t sqrt(g/a) (n^2 = column height / a), simulation interpolated at the "
             f"reference's T over {rng} within the run ({e['n_points']} points)")
     return {
-        f"{prefix}_rms_Z": metric(e["rms"], "1", "RMS of Z_sim - Z_ref; " + base, bound=bound),
-        f"{prefix}_max_abs_Z": metric(e["max_abs"], "1", "largest |Z_sim - Z_ref|; " + base),
-        f"{prefix}_bias_Z": metric(e["bias"], "1", "mean of Z_sim - Z_ref (> 0: ahead); " + base),
+        f"{prefix}_rms_Z": curve_metric(e["rms"], "1", "RMS of Z_sim - Z_ref; " + base, bound=bound),
+        f"{prefix}_max_abs_Z": curve_metric(e["max_abs"], "1", "largest |Z_sim - Z_ref|; " + base),
+        f"{prefix}_bias_Z": curve_metric(e["bias"], "1", "mean of Z_sim - Z_ref (> 0: ahead); " + base),
     }
 
 
@@ -236,9 +244,9 @@ class Lobovsky(Validator):
                 xs.append(te)
                 ys.append(he)
             e = M.curve_error(ts, hs, np.concatenate(xs), np.concatenate(ys))
-            m[f"{name}_rms"] = metric(e["rms"], "h/H", f"gauge {name}: RMS of h_sim/H - h_exp/H at the experiment's "
-                                      f"samples within the run ({e['n_points']} points, {len(files)} experimental series)")
-            m[f"{name}_bias"] = metric(e["bias"], "h/H", f"gauge {name}: mean of h_sim/H - h_exp/H (same points)")
+            m[f"{name}_rms"] = curve_metric(e["rms"], "h/H", f"gauge {name}: RMS of h_sim/H - h_exp/H at the experiment's "
+                                            f"samples within the run ({e['n_points']} points, {len(files)} experimental series)")
+            m[f"{name}_bias"] = curve_metric(e["bias"], "h/H", f"gauge {name}: mean of h_sim/H - h_exp/H (same points)")
             if len(files) == 2:
                 spread = M.curve_error(xs[0], ys[0], xs[1], ys[1])
                 m[f"{name}_exp_spread"] = metric(spread["rms"], "h/H", f"gauge {name}: RMS difference between the two "

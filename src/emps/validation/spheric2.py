@@ -26,6 +26,7 @@ import numpy as np
 from emps.validation.reference import load_reference
 from emps.validation import metrics as M
 from emps.validation.base import PEAK_AVERAGE_S, Validator, _plt, _save, averaged_peak_metric, metric
+from emps.validation.cases import curve_metric
 
 DATA = "spheric_test2_marin_dambreak_obstacle_exp.csv"
 PRESSURES = tuple(f"P{k}" for k in range(1, 9))
@@ -100,17 +101,17 @@ class SphericTest2(Validator):
                 "spikes than the peak; added after the first comparison, information only)",
                 reference=_impulse(te, ex[name], ee["impact_time"]), relative=True)
             e = M.curve_error(t, rd.probes[name], te[in_e], ex[name][in_e])
-            m[f"{name}_rms"] = metric(e["rms"], "Pa", f"{where}: RMS of p_sim - p_exp at the experiment's samples over "
-                                      f"0-{T_MAX:g} s within the run ({e['n_points']} points)")
+            m[f"{name}_rms"] = curve_metric(e["rms"], "Pa", f"{where}: RMS of p_sim - p_exp at the experiment's samples "
+                                            f"over 0-{T_MAX:g} s within the run ({e['n_points']} points)")
         for name in LEVELS:
             if name not in rd.probes:
                 continue
             e = M.curve_error(t, rd.probes[name], te[in_e], ex[name][in_e])
             where = f"water height {name}, {WHERE[name]}"
             bound = LEVEL_RMS_BOUND_M if name in ("H2", "H4") else None
-            m[f"{name}_rms"] = metric(e["rms"], "m", f"{where}: RMS of h_sim - h_exp at the experiment's samples over "
-                                      f"0-{T_MAX:g} s within the run ({e['n_points']} points)", bound=bound)
-            m[f"{name}_bias"] = metric(e["bias"], "m", f"{where}: mean of h_sim - h_exp (same points)")
+            m[f"{name}_rms"] = curve_metric(e["rms"], "m", f"{where}: RMS of h_sim - h_exp at the experiment's samples "
+                                            f"over 0-{T_MAX:g} s within the run ({e['n_points']} points)", bound=bound)
+            m[f"{name}_bias"] = curve_metric(e["bias"], "m", f"{where}: mean of h_sim - h_exp (same points)")
         return m
 
     def overlay(self, runs, folder):

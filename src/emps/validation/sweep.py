@@ -3,9 +3,11 @@
     emps sweep hydrostatic --param pressure.delta=0.15,0.25,0.35 --out sweeps/delta
     emps sweep dambreak --param resolution.l0=0.012,0.006 --scheduler tcp://127.0.0.1:8786
 
-Variants run in local worker processes (``concurrent.futures``, spawned) or, with a scheduler
-address, as tasks on a Dask distributed cluster; on a cluster the workers must see ``--out`` at
-the same path (a shared file system) and have emps installed. Each variant runs single-threaded
+Variants run in local worker processes (``concurrent.futures``, spawned; no Dask needed) or, with
+a scheduler address, as tasks on a Dask distributed cluster; on a cluster the workers must see
+``--out`` at the same path (a shared file system) and have emps installed. Dask is an optional
+extra (``pip install -e ".[dask]"``), imported only when a scheduler is given; without it,
+``--scheduler`` is refused with a one-line CaseError that says how to install it. Each variant runs single-threaded
 (``NUMBA_NUM_THREADS=1`` for local workers, ``numba.set_num_threads(1)`` in every task) so that
 concurrent variants do not oversubscribe the cores.
 
@@ -370,7 +372,9 @@ def _connect(address):
     try:
         from distributed import Client
     except ImportError:
-        raise CaseError("--scheduler: dask.distributed is not installed (pip install distributed)") from None
+        raise CaseError("--scheduler: Dask is not installed; install the optional extra with "
+                        "pip install -e \".[dask]\" (or pip install \"emps[dask]\"), or run on local processes "
+                        "with --workers N") from None
     try:
         return Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as e:
