@@ -5,8 +5,9 @@
 
 1. The reference: ``emps run dambreak --set time.end=END`` in one go (its wall time T is measured).
 2. The same run with a checkpoint every ``--every-steps`` steps, killed with SIGKILL at a moment
-   drawn uniformly between its first checkpoint and 0.95 T after its start (a kill before the
-   first checkpoint leaves nothing to resume: ``--resume`` says so and the run starts again).
+   drawn uniformly between its first probe rows and 0.95 T after its start (a kill before the
+   first checkpoint leaves no checkpoint: ``--resume`` then starts the known run again, from the
+   resolved case the folder's ``summary.json`` holds from the start, status ``running``).
 3. Every file the killed run left is read back: probes.csv (every row whole), the PVD and every
    VTU (parsed), every PNG (complete: signature and IEND chunk); no temporary file is left.
 4. ``emps run --resume DIR``; then probes.csv must be byte-identical to the reference's, and the
@@ -97,7 +98,8 @@ def main(argv=None) -> int:
         start = time.monotonic()
         proc = subprocess.Popen(emps_cmd("run", "dambreak", "--quiet", "--out", str(out), *sets,
                                          "--set", f"checkpoint.every_steps={args.every_steps}"))
-        while not checkpoint.checkpoint_files(out) and proc.poll() is None:
+        probes = out / "probes.csv"
+        while not (probes.exists() and len(probes.read_text().splitlines()) > 2) and proc.poll() is None:
             time.sleep(0.01)
         first = time.monotonic() - start
         time.sleep(rng.uniform(0.0, max(0.0, 0.95 * t_ref - first)))
@@ -106,13 +108,13 @@ def main(argv=None) -> int:
         proc.send_signal(signal.SIGKILL)
         rc = proc.wait()
         files = checkpoint.checkpoint_files(out)
-        entry = {"kill_after_s": delay, "first_checkpoint_after_s": first, "exit_code": rc, "finished_before_kill": finished,
+        entry = {"kill_after_s": delay, "under_way_after_s": first, "exit_code": rc, "finished_before_kill": finished,
                  "last_checkpoint_step": int(files[-1].stem[5:]) if files else None}
         entry["left_behind"] = check_readable(out)
-        if files:
-            resumed = subprocess.run(emps_cmd("run", "--resume", str(out), "--quiet"))
-        else:  # killed before its first checkpoint: nothing to resume, start again
-            resumed = subprocess.run(emps_cmd("run", "dambreak", "--quiet", "--out", str(out), *sets))
+        status = json.loads((out / "summary.json").read_text())["status"]
+        assert status == ("completed" if rc == 0 else "running"), f"a killed run's summary.json says {status!r}"
+        # (no checkpoint yet: --resume starts the run again from the beginning)
+        resumed = subprocess.run(emps_cmd("run", "--resume", str(out), "--quiet"))
         entry["resume_exit_code"] = resumed.returncode
         entry["identical"] = compare(work / "reference", out)
         passed = resumed.returncode == 0 and all(entry["identical"].values())

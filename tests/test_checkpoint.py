@@ -240,3 +240,78 @@ def test_nan_position_is_unstable_not_a_particle_out(tmp_path, monkeypatch):
     assert r.status == "unstable" and r.summary["n_out"] == 0
     assert r.summary["message"].startswith("step 12 (t = ") and "fluid particle 7 at (nan, nan) m: NaN position" in r.summary["message"]
     assert len(r.probes["t"]) == 2 and np.isfinite(r.probes["front"]).all()  # t = 0 and the last row, finite
+
+
+def test_checksums_catch_a_damaged_array_in_a_readable_zip(tmp_path):
+    # the zip is intact (numpy reads it) but one array changed: only the stored CRC-32 can tell
+    emps.run("dambreak", out=tmp_path, overrides={**SMALL, "time.end": 0.01, "output.vtu": False,
+                                                  "output.snapshots": False})
+    f = checkpoint.checkpoint_files(tmp_path)[-1]
+    with np.load(f, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    assert set(json.loads(str(arrays["meta"]))["crc"]) == set(arrays) - {"meta"}
+    arrays["u"] = arrays["u"].copy()
+    arrays["u"][3, 0] += 1e-9
+    np.savez(f, **arrays)
+    with pytest.raises(checkpoint.CheckpointError, match="checksum mismatch in u"):
+        checkpoint.load(f)
+
+
+def test_a_new_checkpoint_is_verified_before_older_ones_go(tmp_path, monkeypatch):
+    save = checkpoint._savez
+    calls = []
+
+    def damaged_third(fh, arrays):  # the third checkpoint and later are written wrong (a bad disk)
+        calls.append(1)
+        if len(calls) >= 3:
+            arrays = {**arrays, "x": arrays["x"] + 1.0}
+        save(fh, arrays)
+
+    monkeypatch.setattr(checkpoint, "_savez", damaged_third)
+    r = emps.run("dambreak", out=tmp_path, overrides={**SMALL, "checkpoint.every_steps": 50, "output.vtu": False,
+                                                      "output.snapshots": False})
+    assert r.status == "failed" and "checkpoint" in r.summary["message"] and "read back" in r.summary["message"]
+    # the two good ones are kept, the bad one is gone, and the run resumes from the newest good one
+    assert [int(f.stem[5:]) for f in checkpoint.checkpoint_files(tmp_path)] == [50, 100]
+    monkeypatch.setattr(checkpoint, "_savez", save)
+    assert emps.resume(tmp_path).summary["resumed_at_steps"] == [100]
+
+
+def test_a_damaged_newest_checkpoint_is_reported_and_set_aside(reference, tmp_path, capsys):
+    emps.run("dambreak", out=tmp_path, overrides={**SMALL, "time.end": 0.05, "checkpoint.every_steps": 100})
+    files = checkpoint.checkpoint_files(tmp_path)
+    files[-1].write_bytes(files[-1].read_bytes()[:1000])  # damaged on disk
+    capsys.readouterr()
+    assert main(["run", "--resume", str(tmp_path), "--quiet", "--set", "time.end=0.1"]) == 0
+    err = capsys.readouterr().err
+    assert f"checkpoint {files[-1]} is damaged, skipped" in err and f"resuming from {files[-2].name}" in err
+    assert f"{files[-1]} is damaged, skipped" in (tmp_path / "run.log").read_text()
+    assert (tmp_path / "checkpoints" / f"damaged_{files[-1].name}").exists()  # never one of the last two
+    kept = checkpoint.checkpoint_files(tmp_path)
+    assert len(kept) == 2 and all(checkpoint.load(f) for f in kept) and files[-1] not in kept
+    # and it is the run done in one go
+    assert (tmp_path / "probes.csv").read_text() == (reference.out / "probes.csv").read_text()
+
+
+def test_resume_without_a_checkpoint_starts_the_known_run_again(reference, tmp_path, capsys):
+    killed_at(tmp_path, 30, 1000)  # killed at step 30, before its first checkpoint
+    assert checkpoint.checkpoint_files(tmp_path) == []
+    assert main(["run", "--resume", str(tmp_path), "--quiet", "--set", "time.max_steps=0"]) == 0
+    assert "starting the run again from the beginning" in capsys.readouterr().err
+    assert (tmp_path / "probes.csv").read_bytes() == (reference.out / "probes.csv").read_bytes()
+    assert json.loads((tmp_path / "summary.json").read_text())["steps"] == reference.summary["steps"]
+
+
+def test_resumed_run_sums_the_loop_time_of_its_segments(tmp_path):
+    # Speeds are timings on a shared machine: within a factor 1.5 of the one-go run's (the bug this
+    # guards against, a resumed run counting only its last segment, gives a factor 2 here).
+    over = {"resolution.l0": 0.024, "time.end": 0.4, "output.vtu": False, "output.snapshots": False}
+    one = emps.run("dambreak", out=tmp_path / "one", overrides=over)
+    first = emps.run("dambreak", out=tmp_path / "two", overrides={**over, "time.end": 0.2})
+    meta = checkpoint.read_meta(checkpoint.checkpoint_files(tmp_path / "two")[-1])
+    assert 0 < meta["loop_s"] <= first.summary["wall_time_s"]  # the final checkpoint holds the loop time
+    resumed = emps.resume(tmp_path / "two", overrides={"time.end": 0.4})
+    assert resumed.summary["steps"] == one.summary["steps"]
+    assert resumed.summary["wall_time_s"] >= first.summary["wall_time_s"]
+    ratio = resumed.summary["particle_steps_per_s"] / one.summary["particle_steps_per_s"]
+    assert 1 / 1.5 < ratio < 1.5, ratio

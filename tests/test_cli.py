@@ -36,7 +36,15 @@ def test_short_dam_break_end_to_end(tmp_path):
     vtus = sorted((out / "vtu").glob("*.vtu"))
     assert len(vtus) == 3
     pts, fields = read_vtu_points(vtus[-1])
-    assert pts.shape[1] == 3 and set(fields) >= {"velocity", "pressure", "number_density", "kind"}
+    assert pts.shape[1] == 3 and set(fields) >= {"velocity", "pressure", "number_density", "kind", "id"}
+    # each particle's original id, so that it can be followed between frames (none left here)
+    first, _ = read_vtu_points(vtus[0])
+    ids0 = read_vtu_points(vtus[0])[1]["id"]
+    assert fields["id"].dtype.kind == "i" and np.array_equal(np.sort(fields["id"]), np.arange(len(pts)))
+    assert np.array_equal(ids0, fields["id"])  # files list particles in that order
+    fluid = fields["kind"] == 0
+    assert np.abs(pts[fluid] - first[fluid]).max() > 0.01  # the fluid moved...
+    assert np.array_equal(pts[~fluid], first[~fluid])  # ...the walls did not: the same id, the same place
     assert len(list((out / "snapshots").glob("*.png"))) == 3
 
 
@@ -158,3 +166,26 @@ def test_host_check_measures_one_ratio_per_round():
     h = efficiency(threads=1, rounds=3, passes=2)  # one thread against itself: the ratio is timing noise around 1
     assert len(h["rounds"]) == 3 and h["min"] <= h["median"] <= h["max"]
     assert 0.2 < h["median"] < 5.0  # two timings of the same 1-thread work differ by far less than 5x
+
+
+def test_a_cold_first_run_says_it_is_compiling_within_2_s_and_ctrl_c_stops_it(tmp_path):
+    """An empty numba cache (NUMBA_CACHE_DIR): the first line comes within 2 s of the start (the
+    issue's bound; Python and the imports take about 1 s of it here), and SIGINT stops the compile
+    at once (exit 130, one line, no traceback, no folder left)."""
+    import os
+    import signal
+    import time
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    t0 = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "emps", "run", "dambreak", "--out", str(tmp_path / "run"),
+                             "--set", "resolution.l0=0.024"], stderr=subprocess.PIPE, text=True, env=env)
+    line = proc.stderr.readline()
+    took = time.monotonic() - t0
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    t1 = time.monotonic()
+    err = proc.communicate(timeout=60)[1]
+    assert line.startswith("compiling the 2D kernels") and took < 2.0, (took, line)
+    assert proc.returncode == 130 and time.monotonic() - t1 < 10 and "Traceback" not in err, err
+    assert not (tmp_path / "run").exists()

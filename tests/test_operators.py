@@ -39,7 +39,10 @@ def _density_all(X, nbr, off, re, c):
 def _pmin_all(X, P, nbr, off, re):
     out = np.empty(X.shape[1])
     for i in range(X.shape[1]):
-        out[i] = minimum_row(i, X, P, nbr, off[i], off[i + 1], re * re)
+        if X.shape[0] == 2:
+            out[i] = minimum_row(2, i, X, P, nbr, off[i], off[i + 1], re * re)
+        else:
+            out[i] = minimum_row(3, i, X, P, nbr, off[i], off[i + 1], re * re)
     return out
 
 

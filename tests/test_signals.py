@@ -61,7 +61,11 @@ def test_signal_then_resume_is_bit_identical(reference, tmp_path, sig, code):
     assert "Traceback" not in err
     if sig == signal.SIGKILL:
         assert_outputs_readable(tmp_path)
-        assert not (tmp_path / "summary.json").exists()
+        s = json.loads((tmp_path / "summary.json").read_text())  # written before the first step
+        assert s["status"] == "running" and s["parameters"]["checkpoint"]["every_steps"] == 40
+        assert {k: v for k, v in s["parameters"].items() if k != "checkpoint"} == \
+            {k: v for k, v in reference.summary["parameters"].items() if k != "checkpoint"}
+        assert (tmp_path / "run.lock").exists()  # a dead pid's lock: the resume takes it over
     else:
         s = json.loads((tmp_path / "summary.json").read_text())
         assert s["status"] == "interrupted" and s["signal"] == sig.name
@@ -78,3 +82,26 @@ def test_signal_then_resume_is_bit_identical(reference, tmp_path, sig, code):
     for k in ("x", "u", "kind", "pressure", "number_density"):
         assert np.array_equal(a.arrays[k], b.arrays[k]), k
     assert resumed.summary["steps"] == reference.summary["steps"]
+
+
+def test_sigkill_before_the_first_checkpoint_then_resume_starts_again_identically(reference, tmp_path):
+    """Killed while its folder holds no checkpoint (the default policy writes the first after
+    120 s): ``--resume`` starts the known run again and gives the run done in one go."""
+    proc = subprocess.Popen([sys.executable, "-m", "emps", "run", "dambreak", "--quiet", "--out", str(tmp_path), *SETS],
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    probes = tmp_path / "probes.csv"
+    while not (probes.exists() and len(probes.read_text().splitlines()) > 3):  # under way
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() < deadline
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert checkpoint.checkpoint_files(tmp_path) == []
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "running"
+    r = subprocess.run([sys.executable, "-m", "emps", "run", "--resume", str(tmp_path), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "starting the run again from the beginning" in r.stderr
+    assert probes.read_bytes() == (reference.out / "probes.csv").read_bytes()
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "completed"

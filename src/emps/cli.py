@@ -1,8 +1,10 @@
-"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``, ``emps wallfit``, ``emps bench``.
+"""Command line: ``emps run``, ``emps cases``, ``emps validate``, ``emps sweep``, ``emps wallfit``, ``emps bench``,
+``emps animate``.
 
 Exit codes: 0 success, 1 the run went unstable or failed (an output could not be written), 2 bad
-input (one line on stderr naming the key and what is wrong), 130 interrupted by Ctrl-C (SIGINT),
-143 by SIGTERM (both after a checkpoint: ``emps run --resume DIR`` continues).
+input (one line on stderr naming the key and what is wrong; also an output folder that already
+holds a run, without ``--overwrite``, or that another live run holds locked), 130 interrupted by
+Ctrl-C (SIGINT), 143 by SIGTERM (both after a checkpoint: ``emps run --resume DIR`` continues).
 """
 
 from __future__ import annotations
@@ -28,7 +30,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from emps import __version__
+    from emps.validation import VALIDATORS
+
     p = _Parser(prog="emps", description="Explicit MPS solver for free-surface flow")
+    p.add_argument("--version", action="version", version=f"emps {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("run", help="run a case")
     r.add_argument("case", nargs="?", help="built-in case name or path to a .toml case file "
@@ -37,13 +43,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case key by its dotted name, e.g. --set time.end=0.5")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
-    r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint "
-                   "(--set may change only time.end, time.max_steps, checkpoint.* and limits.*)")
+    r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint, or start it "
+                   "again when it has none (--set may change only time.end, time.max_steps, checkpoint.* and limits.*)")
+    r.add_argument("--overwrite", action="store_true", help="replace the run already in the output folder")
     sub.add_parser("cases", help="list the built-in cases")
     v = sub.add_parser("validate", help="run a built-in case (or read a finished run) and compare it with experiment/theory")
-    v.add_argument("case", help="dambreak, koshizuka_oka, lobovsky, hydrostatic (or a case file of that name)")
+    v.add_argument("case", help=f"one of the validated cases: {', '.join(VALIDATORS)} (or a case file of that name)")
     v.add_argument("--out", help="output folder (default runs/<case>, or the --from folder)")
-    v.add_argument("--from", dest="from_run", metavar="RUN_DIR", help="validate this finished run instead of running")
+    v.add_argument("--from", dest="from_run", metavar="RUN_DIR",
+                   help="validate this completed run instead of running (it is only read)")
+    v.add_argument("--overwrite", action="store_true", help="replace the run already in the output folder")
     v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case key by its dotted name")
     v.add_argument("--quiet", action="store_true", help="no progress bar, no metric lines")
@@ -67,6 +76,13 @@ def _parser() -> argparse.ArgumentParser:
     from emps.bench import add_arguments
 
     add_arguments(sub.add_parser("bench", help="time the dam break at several sizes, radii and thread counts"))
+    a = sub.add_parser("animate", help="an animation (MP4 or GIF) of a run from its VTU frames")
+    try:
+        from emps.outputs.animation import add_arguments as animation_arguments
+    except ImportError:  # (the module is not there: the command says so)
+        a.add_argument("run_dir", metavar="RUN_DIR")
+    else:
+        animation_arguments(a)
     return p
 
 
@@ -84,11 +100,17 @@ def cmd_run(args) -> int:
     from emps.case.schema import load_case
     from emps.runtime.simulation import Simulation
 
+    from emps.runtime.loop import announce_compile, interruptible
+    from emps.runtime.results import refuse_existing
+
     if args.resume is not None:
         if args.out is not None:
             raise CaseError("--out: not with --resume (the run continues in its own folder)")
+        if args.overwrite:
+            raise CaseError("--overwrite: not with --resume (the run continues in its own folder)")
         try:
-            sim = Simulation.from_checkpoint(args.resume, args.case, args.overrides)
+            with interruptible():  # (the set-up compiles small kernels on a cold cache)
+                sim = Simulation.from_checkpoint(args.resume, args.case, args.overrides, progress=not args.quiet)
         except CheckpointError as e:
             raise CaseError(f"--resume '{args.resume}': {e}") from None
         out = Path(args.resume)
@@ -97,13 +119,13 @@ def cmd_run(args) -> int:
             raise CaseError("run: a case is needed (a built-in name or a .toml file), or --resume DIR")
         case = load_case(args.case, args.overrides)
         out = Path(args.out) if args.out is not None else Path("runs") / case.case.name
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise CaseError(f"--out '{out}': cannot create the folder: {e.strerror}") from None
-        sim = Simulation(case)
+        if not args.overwrite:  # before the set-up (which may compile): refused at once
+            refuse_existing(out, f"continue it with emps run --resume {out}, or " if _resumable(out) else "")
+        announce_compile(case, not args.quiet)
+        with interruptible():
+            sim = Simulation(case)
     try:
-        res = sim.run(out, progress=not args.quiet)
+        res = sim.run(out, progress=not args.quiet, overwrite=args.overwrite or args.resume is not None)
     except CheckpointError as e:
         raise CaseError(f"--resume '{args.resume}': {e}") from None
     s = res.summary
@@ -117,23 +139,50 @@ def cmd_run(args) -> int:
         print(f"{s['case']}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
               f"{s['n_fluid']} fluid + {s['n_wall']} wall + {s['n_dummy']} dummy particles, "
               f"loop {s['wall_time_s']:.2f} s, compile {s['compile_time_s']:.2f} s, "
-              f"{s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s, {s['n_out']} out -> {res.out}")
+              f"{s['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s, {_left(s['n_out'])} -> {res.out}")
         if s["message"]:
             print(f"emps: {s['message']}")
     return res.exit_code
 
 
+def _left(n: int) -> str:
+    """The summary line's words for the fluid particles that left the domain."""
+    if n == 0:
+        return "no particle left the domain"
+    return f"{n} splash particle{'s' if n != 1 else ''} left the domain (particles_out.csv)"
+
+
+def _resumable(out: Path) -> bool:
+    from emps.runtime.results import read_status
+
+    status = read_status(out)[0]
+    return status in ("running", "interrupted", "failed") or (status is None and (out / "checkpoints").is_dir())
+
+
+def _covers(res) -> str:
+    """", covering t = 0 to T s of the case's END s" when the run stopped before the case's end."""
+    import json
+
+    try:
+        doc = json.loads((res.out / "validation.json").read_text(encoding="utf-8"))
+        t, end = float(doc["t_end"]), float(doc["case_end_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return ""
+    return f", covering t = 0 to {t:.4g} s of the case's {end:g} s" if t < end * (1 - 1e-9) else ""
+
+
 def cmd_validate(args) -> int:
     from emps.validation import validate
 
-    res = validate(args.case, out=args.out, from_run=args.from_run, overrides=args.overrides, progress=not args.quiet)
+    res = validate(args.case, out=args.out, from_run=args.from_run, overrides=args.overrides, progress=not args.quiet,
+                   overwrite=args.overwrite)
     if not args.quiet:
         for k, m in res.metrics.items():
             ref = f" (reference {m['reference']:.4g})" if m.get("reference") is not None else ""
             ok = "" if "pass" not in m else ("  ok" if m["pass"] else f"  FAILS the bound {m['bound']:g}")
             val = "n/a" if m["value"] is None else f"{m['value']:.4g}"
             print(f"{k:28s} {val} {m['unit'] if m['unit'] != '1' else ''}{ref}{ok}")
-        print(f"{res.case}: run {res.status}; validation.json and report.md -> {res.out}")
+        print(f"{res.case}: run {res.status}{_covers(res)}; validation.json and report.md -> {res.out}")
     if res.status == "unstable":
         sys.stderr.write(f"emps: the run went unstable; metrics cover the part that ran ({res.out})\n")
         return 1
@@ -255,6 +304,14 @@ def cmd_wallfit(args) -> int:
 
 
 
+def cmd_animate(args) -> int:
+    try:
+        from emps.outputs.animation import command
+    except ImportError as e:
+        raise CaseError(f"animate: not available in this installation ({e})") from None
+    return command(args)
+
+
 def cmd_bench(args) -> int:
     from emps.bench import main_bench
 
@@ -268,7 +325,7 @@ def main(argv=None) -> int:
         return 2
     try:
         return {"run": cmd_run, "cases": cmd_cases, "validate": cmd_validate, "sweep": cmd_sweep,
-                "wallfit": cmd_wallfit, "bench": cmd_bench}[args.command](args)
+                "wallfit": cmd_wallfit, "bench": cmd_bench, "animate": cmd_animate}[args.command](args)
     except CaseError as e:
         sys.stderr.write(f"emps: error: {one_line(e)}\n")
         return 2

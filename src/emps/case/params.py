@@ -19,6 +19,7 @@ from emps.geometry.lattice import domain_bounds
 from emps.case.schema import Case
 from emps.physics.kernel import LatticeConstants
 from emps.physics.operators import GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian_coefficient
+from emps.physics.pairs import COLLISION_MODELS
 from emps.physics.pressure import PressureModel, make_pressure_model
 
 
@@ -43,6 +44,7 @@ class RunParameters:
     density: float  #: kg/m^3
     viscosity: float  #: m^2/s, kinematic
     gravity: tuple  #: m/s^2, d components
+    collision_model: int  #: code in ``physics.pairs.COLLISION_MODELS``
     collision_distance: float  #: m
     restitution: float
     floor: float  #: m, distance floor of the carried-pressure averages: 0.5 l0
@@ -82,7 +84,7 @@ class RunParameters:
             laplacian_coef=laplacian_coefficient(lap_model, c_l, d, l0), gradient_coef=d / c_g.n0,
             pressure_model=pm, sound_speed=c, density=rho, viscosity=nu,
             gravity=tuple(float(v) for v in case.fluid.gravity),
-            collision_distance=case.collision.distance * l0, restitution=case.collision.restitution,
+            collision_model=COLLISION_MODELS[case.collision.model], collision_distance=case.collision.distance * l0, restitution=case.collision.restitution,
             floor=0.5 * l0, smoothing=case.pressure.smoothing,
             skin=case.neighbours.skin * l0, half_skin=0.5 * case.neighbours.skin * l0, interval=case.neighbours.interval,
             lo=tuple(float(v) for v in lo), hi=tuple(float(v) for v in hi),

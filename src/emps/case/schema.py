@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from emps.errors import CaseError
 from emps.physics.operators import GRADIENT_MODELS, LAPLACIAN_MODELS
+from emps.physics.pairs import COLLISION_MODELS
 from emps.physics.pressure import PRESSURE_MODELS
 from emps.walls import WALL_MODELS
 
@@ -114,8 +115,16 @@ class LaplacianCfg(Section):
 
 
 class CollisionCfg(Section):
+    model: str = "fixed"  #: ``physics.pairs.COLLISION_MODELS``
     distance: Annotated[float, Field(gt=0, lt=1)] = 0.5  #: in l0
     restitution: Annotated[float, Field(ge=0, le=1)] = 0.2
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v):
+        if v not in COLLISION_MODELS:
+            raise ValueError(f"unknown collision model {v!r}; choose one of {', '.join(COLLISION_MODELS)}")
+        return v
 
 
 class WallCfg(Section):

@@ -152,10 +152,9 @@ def gradient_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
 
 
 @njit(inline="always", **KW)
-def minimum_row(i, X, P, nbr, a, b, re2):
+def minimum_row(D, i, X, P, nbr, a, b, re2):
     """``min(P_i, min_j P_j)`` (Pa) over the neighbours ``nbr[a:b]`` closer than ``re``: the
     ``P_min`` of the ``min`` and ``cmps`` gradients."""
-    D = X.shape[0]
     m = P[i]
     for q in range(a, b):
         j = nbr[q]

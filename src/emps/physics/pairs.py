@@ -15,6 +15,12 @@ from numba import njit
 
 from emps.physics.kernel import weight
 
+#: collision models (case key ``collision.model``): ``fixed``, the report's treatment of particles
+#: closer than a fixed distance (``collision.distance`` l0), with restitution ``collision.restitution``
+#: (``collision_row``). A new model: one line here and its row function, called by the density pass.
+COLLISION_MODELS = {"fixed": 0}
+COLLISION_FIXED = 0
+
 
 @njit(inline="always", cache=True)
 def offset(D, X, j, x0, x1, x2):

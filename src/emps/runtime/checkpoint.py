@@ -17,8 +17,11 @@ reads, so that a run resumed from it computes exactly what the uninterrupted run
 There is no random state (emps draws no random numbers).
 
 Writing goes to a temporary file, is fsynced and renamed (and the folder fsynced), so a checkpoint
-file is either complete or absent; the newest ``checkpoint.keep`` (2) are kept, older ones are
-removed only after a new one is complete.
+file is either complete or absent. ``meta`` holds a CRC-32 of every array (``crc``): a new
+checkpoint is read back and its checksums checked before any older one is removed (the newest
+``checkpoint.keep``, 2, are kept), and a resume checks them too. A damaged checkpoint skipped on
+resume is reported and moved aside (``checkpoints/damaged_step_N.npz``), so that it never counts
+as one of the last two.
 """
 
 from __future__ import annotations
@@ -69,6 +72,8 @@ class Checkpoint:
     path: Path
     meta: dict
     arrays: dict[str, np.ndarray]
+    #: newer checkpoints of the folder that were skipped as damaged: (path, why)
+    skipped: list[tuple[Path, str]] = field(default_factory=list)
 
     @property
     def steps(self) -> int:
@@ -96,7 +101,7 @@ def clear(folder: Path) -> None:
     """Remove the checkpoints of an earlier run in this folder (a fresh run starts over)."""
     d = Path(folder) / FOLDER
     if d.is_dir():
-        for f in list(d.glob("step_*.npz")) + list(d.glob(".step_*.tmp")):
+        for f in list(d.glob("step_*.npz")) + list(d.glob(".step_*.tmp")) + list(d.glob("damaged_step_*.npz")):
             f.unlink()
 
 
@@ -137,6 +142,8 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
         "ids": p.ids, "engine_x2": eng.X2, "engine_u2": eng.U2, "engine_nbr": eng.nbr,
         "engine_cnt": eng.cnt, "engine_st": eng.st, "engine_si": eng.si,
     }
+    meta["crc"] = {k: _crc(np.asarray(v)) for k, v in arrays.items() if k != "meta"}
+    arrays["meta"] = np.array(json.dumps(meta))
     target = Path(folder) / FOLDER
     target.mkdir(parents=True, exist_ok=True)
     path = target / f"step_{sim.steps:010d}.npz"
@@ -154,6 +161,14 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
             pass
         raise
     _fsync_dir(target)
+    try:  # read it back: older checkpoints are removed only once this one is known to be good
+        load(path)
+    except CheckpointError as e:
+        try:
+            path.unlink()
+        except OSError:
+            pass
+        raise CheckpointError(f"the new checkpoint did not read back intact ({e}); the older ones are kept") from None
     for old in checkpoint_files(folder)[:-keep]:
         try:
             old.unlink()
@@ -172,6 +187,11 @@ def load(path: Path) -> Checkpoint:
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
     if meta.get("format") != FORMAT:
         raise CheckpointError(f"{path}: checkpoint format {meta.get('format')!r}, this emps reads {FORMAT}")
+    crc = meta.get("crc")
+    if crc is not None:  # (older checkpoints have none)
+        bad = sorted(k for k in set(crc) | set(arrays) if k not in arrays or crc.get(k) != _crc(arrays[k]))
+        if bad:
+            raise CheckpointError(f"{path}: checksum mismatch in {', '.join(bad)} (damaged on disk)")
     return Checkpoint(Path(path), meta, arrays)
 
 
@@ -181,20 +201,40 @@ def read_meta(path: Path) -> dict:
         return json.loads(str(z["meta"]))
 
 
-def latest(folder: Path) -> Checkpoint:
-    """The newest readable checkpoint of a run folder (CaseError if there is none)."""
+def scan(folder: Path) -> tuple[Checkpoint | None, list[tuple[Path, str]]]:
+    """The newest readable checkpoint of a run folder (None if there is none) and the newer ones
+    skipped as damaged, ``(path, why)``."""
     folder = Path(folder)
     d = folder / FOLDER
     for f in d.glob(".step_*.tmp") if d.is_dir() else []:  # left by a killed write
         f.unlink()
-    errors = []
+    skipped = []
     for f in reversed(checkpoint_files(folder)):
         try:
-            return load(f)
+            ck = load(f)
         except CheckpointError as e:
-            errors.append(str(e))
-    why = f" ({'; '.join(errors)})" if errors else ""
-    raise CaseError(f"--resume '{folder}': no usable checkpoint in {d}{why}")
+            skipped.append((f, str(e)))
+            continue
+        ck.skipped = skipped
+        return ck, skipped
+    return None, skipped
+
+
+def latest(folder: Path) -> Checkpoint:
+    """The newest readable checkpoint of a run folder (CaseError if there is none)."""
+    ck, skipped = scan(folder)
+    if ck is not None:
+        return ck
+    why = f" ({'; '.join(e for _, e in skipped)})" if skipped else ""
+    raise CaseError(f"--resume '{folder}': no usable checkpoint in {Path(folder) / FOLDER}{why}")
+
+
+def set_aside(path: Path) -> Path:
+    """Move a damaged checkpoint out of the way (``damaged_step_N.npz``); returns its new path."""
+    path = Path(path)
+    new = path.with_name("damaged_" + path.name)
+    os.replace(path, new)
+    return new
 
 
 def _flat(d: dict, prefix: str = "") -> dict[str, object]:
@@ -211,7 +251,11 @@ def _flat(d: dict, prefix: str = "") -> dict[str, object]:
 def resume_case(ck: Checkpoint, case=None, overrides=None) -> Case:
     """The case of a resumed run: the checkpoint's own, or ``case`` (name, path) with ``overrides``;
     CaseError if it differs from the checkpoint's in anything but ``RESUME_MAY_CHANGE``."""
-    params = ck.meta["parameters"]
+    return resume_case_of(ck.meta["parameters"], case, overrides)
+
+
+def resume_case_of(params: dict, case=None, overrides=None) -> Case:
+    """``resume_case`` for the resolved case ``params`` of a run (its checkpoint's or summary's)."""
     new = load_case(case if case is not None else params, overrides)
     a, b = _flat(params), _flat(resolved(new))
     for key in sorted(set(a) | set(b)):

@@ -19,7 +19,10 @@ is resumed and is written then, from the same state.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import signal
 import sys
 import threading
 import time
@@ -32,12 +35,90 @@ from emps import __version__
 from emps.runtime import checkpoint
 from emps.case.schema import resolved
 from emps.runtime.interrupt import StopRequest
-from emps.runtime.results import RunResult, RunUnstable
+from emps.runtime.results import RunResult, RunUnstable, clear_run_folder
 from emps.outputs.files import CsvWriter, LineWriter, write_json
 from emps.outputs.snapshots import SnapshotWriter
 from emps.outputs.vtu import PvdWriter
 from emps.particles import OUT
+from emps.stepper.driver import S_DTMAX
 
+
+
+def _cache_is_cold(advance) -> bool:
+    """True when numba's disk cache holds no compiled driver ``advance`` of this kind yet (then
+    compiling will take a while: say so at once); False when it may (or when numba's cache layout
+    is unknown)."""
+    try:
+        return not Path(advance._cache._cache_file._index_path).exists()
+    except AttributeError:
+        return False
+
+
+@contextlib.contextmanager
+def interruptible():
+    """Ctrl-C stops what runs inside at once, as a KeyboardInterrupt, even where numba's compiler
+    would turn it into another error (a signal landing in one of its ctypes callbacks is
+    "ignored" there, and the compile then fails with a RuntimeError or goes on)."""
+    seen = []
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGINT, handler)
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda u: None if seen else hook(u)
+    try:
+        yield
+    except Exception:
+        if seen:
+            raise KeyboardInterrupt from None
+        raise
+    finally:
+        signal.signal(signal.SIGINT, old)
+        sys.unraisablehook = hook
+    if seen:  # swallowed on the way: stop now
+        raise KeyboardInterrupt
+
+
+#: kinds of case (dimension, wall model) whose compile was announced: kind -> when
+_ANNOUNCED: dict[tuple[int, str], float] = {}
+
+
+def _compile_note(case) -> None:
+    print(f"compiling the {case.case.dim}D kernels for the {case.wall.model} wall (once: about a minute on 2 cores; "
+          "cached for later runs) ...", file=sys.stderr, flush=True)
+
+
+def announce_compile(case, progress: bool = True) -> None:
+    """Say at once that the kernels of ``case`` will be compiled, when numba's cache holds none of
+    its kind: call it before ``Simulation(case)``, whose set-up already compiles small kernels on
+    a cold cache (the run loop then does not say it again)."""
+    if not progress:
+        return
+    from emps.stepper.engine import compiled
+    from emps.walls import WALL_MODELS
+
+    kind = (case.case.dim, case.wall.model)
+    if kind not in _ANNOUNCED and _cache_is_cold(compiled(case.case.dim, WALL_MODELS[case.wall.model].code)[0]):
+        _ANNOUNCED[kind] = time.perf_counter()
+        _compile_note(case)
+
+
+def one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _relative(path, folder: Path) -> str | None:
+    if path is None:
+        return None
+    try:
+        return str(Path(path).relative_to(folder))
+    except ValueError:
+        return str(path)
 
 
 class OutputFailed(RuntimeError):
@@ -75,6 +156,7 @@ class RunLoop:
         self.stop = StopRequest()
         self.loop: checkpoint.LoopState | None = None
         self.policy = checkpoint.Policy(case.checkpoint, time.monotonic)
+        self._seg = None  #: (start, output_s, checkpoint_s) of this segment's time loop
 
     # -- starting ---------------------------------------------------------------------------
     def _compile(self) -> float:
@@ -83,34 +165,41 @@ class RunLoop:
         compile that takes more than a second says what it is doing (once per case kind: the
         kernels are cached for later runs)."""
         sim = self.sim
-        wall = sim.case.wall.model
-        said = []
+        kind = (sim.case.case.dim, sim.case.wall.model)
+        t0 = time.perf_counter()
+        said = [_ANNOUNCED.pop(kind)] if kind in _ANNOUNCED else []
 
         def note():
-            said.append(True)
-            print(f"compiling the {sim.case.case.dim}D kernels for the {wall} wall (once: about a minute on 2 cores; "
-                  "cached for later runs) ...", file=sys.stderr, flush=True)
+            said.append(t0)
+            _compile_note(sim.case)
 
-        timer = threading.Timer(1.0, note)
-        if self.progress:
+        timer = threading.Timer(0.0 if _cache_is_cold(sim.engine._advance) else 1.0, note)
+        if self.progress and not said:
             timer.daemon = True
             timer.start()
         try:
-            seconds = sim.compile()
+            with interruptible():
+                seconds = sim.compile()
         finally:
             timer.cancel()
         if said:
-            print(f"compiled in {seconds:.0f} s", file=sys.stderr, flush=True)
+            print(f"compiled in {time.perf_counter() - said[0]:.0f} s", file=sys.stderr, flush=True)
         return seconds
 
     def _start(self, resume, compile_s: float) -> None:
         sim, p, out = self.sim, self.sim.particles, self.out
-        if resume is None:
-            checkpoint.clear(out)
+        if resume is None:  # a fresh run (or one started again): what an older run left goes
+            clear_run_folder(out)
             p.number_density[: p.n_fluid] = sim._initial_density()
             self.loop = checkpoint.LoopState(counts={k: 0 for k in self.events})
         else:
             self.loop = checkpoint.restore(sim, resume)
+            sim.dt_min = self.loop.dt_min
+            for f, _ in resume.skipped:  # damaged: out of the way, never one of the last two
+                try:
+                    checkpoint.set_aside(f)
+                except OSError:
+                    pass
         self.loop.compile_s += compile_s
         sim.loop = self.loop
 
@@ -118,6 +207,14 @@ class RunLoop:
         """Start the output files, or rewrite them to what the checkpoint knows (a resumed run)."""
         sim, p, out, loop = self.sim, self.sim.particles, self.out, self.loop
         axes = ["x", "y", "z"][: p.dim]
+        # before the first step: the folder says what it holds (the resolved case, status running)
+        _guarded("summary.json", write_json, out / "summary.json", {
+            "case": sim.case.case.name, "dim": sim.case.case.dim, "status": "running",
+            "message": f"running since {time.strftime('%Y-%m-%dT%H:%M:%S')} (pid {os.getpid()}); a run killed "
+                       "since leaves this status: emps run --resume continues it",
+            "pid": os.getpid(), "n_fluid": p.n_fluid, "n_wall": p.n_wall, "n_dummy": p.n_dummy,
+            "steps": sim.steps, "t_end": sim.t, "resumed_at_steps": loop.resumed_at,
+            "emps_version": __version__, "parameters": resolved(sim.case)})
         self.run_log = _guarded("run.log", LineWriter, out / "run.log", "", resume is not None)
         self.writers.append(self.run_log)
         self.probe_csv = _guarded("probes.csv", CsvWriter, out / "probes.csv", ["t"] + sim.probes.names, loop.rows)
@@ -135,14 +232,17 @@ class RunLoop:
         for f in snaps.glob("snapshot_*.png") if snaps.is_dir() else []:  # after the checkpoint, or older runs
             if not f.stem[9:].isdigit() or int(f.stem[9:]) >= loop.counts.get("snapshot", 0):
                 f.unlink()
+        for note in getattr(sim, "_resume_notes", []):
+            self.log(note)
         self.log(f"resumed from {resume.path.name}" if resume is not None else
                  f"started: {p.n_fluid} fluid, {p.n_wall} wall, {p.n_dummy} dummy particles")
 
     # -- outputs ----------------------------------------------------------------------------
-    def log(self, msg: str) -> None:
+    def log(self, msg: str, step: int | None = None, t: float | None = None) -> None:
+        """One line of run.log, at the current step and time or at those given (an event's)."""
         sim = self.sim
-        _guarded("run.log", self.run_log.line,
-                 f"{time.strftime('%Y-%m-%dT%H:%M:%S')} step {sim.steps} t={sim.t:.9g}: {msg}")
+        step, t = (sim.steps if step is None else step), (sim.t if t is None else t)
+        _guarded("run.log", self.run_log.line, f"{time.strftime('%Y-%m-%dT%H:%M:%S')} step {step} t={t:.9g}: {msg}")
 
     def due(self) -> list[str]:
         t, c = self.sim.t, self.loop.counts
@@ -162,7 +262,8 @@ class RunLoop:
                     act = act[p.kind[act] != OUT]
                     _guarded(f"vtu/particles_{len(self.pvd.entries):05d}.vtu", self.pvd.write, sim.t, p.x[act],
                              {"velocity": p.u[act], "pressure": p.pressure[act],
-                              "number_density": p.number_density[act], "kind": p.kind[act]})
+                              "number_density": p.number_density[act], "kind": p.kind[act],
+                              "id": p.ids[act].astype(np.int64)})
                     loop.pvd_times.append(sim.t)
                 elif k == "snapshot":
                     name = f"snapshots/snapshot_{loop.counts['snapshot']:04d}.png"
@@ -178,15 +279,29 @@ class RunLoop:
         for e in sim.out_log[loop.out_logged:]:
             _guarded("particles_out.csv", self.out_csv.row, [e["step"], e["t"], e["particle"]] + e["position"])
             self.log(f"fluid particle {e['particle']} left the domain at t = {e['t']:.6g} s, "
-                     f"({', '.join(f'{v:.4g}' for v in e['position'])}) m")
+                     f"({', '.join(f'{v:.4g}' for v in e['position'])}) m", step=e["step"], t=e["t"])
             loop.out_logged += 1
+
+    def _loop_seconds(self) -> float:
+        """Time-loop seconds of all segments up to now (outputs and checkpoints left out)."""
+        lp = self.loop
+        if self._seg is None:
+            return lp.loop_s
+        t0, out0, ck0 = self._seg
+        return lp.loop_s + time.perf_counter() - t0 - (lp.output_s - out0) - (lp.checkpoint_s - ck0)
 
     def save_checkpoint(self) -> Path:
         t0 = time.perf_counter()
+        lp = self.loop
+        base = lp.loop_s
+        lp.loop_s = self._loop_seconds()  # the checkpoint holds the loop time so far (summed on resume)
         try:
-            path = _guarded("a checkpoint", checkpoint.save, self.out, self.sim, self.loop, self.sim.case.checkpoint.keep)
+            path = _guarded("a checkpoint", checkpoint.save, self.out, self.sim, lp, self.sim.case.checkpoint.keep)
+        except checkpoint.CheckpointError as e:
+            raise OutputFailed(f"writing a checkpoint failed: {e}") from e
         finally:
-            self.loop.checkpoint_s += time.perf_counter() - t0
+            lp.loop_s = base
+            lp.checkpoint_s += time.perf_counter() - t0
         self.policy.done()
         return path
 
@@ -235,8 +350,8 @@ class RunLoop:
                 sim.advance_engine(nxt, max_steps=n)
                 sim.check()
             finally:
-                if sim.steps:
-                    loop.dt_min, loop.dt_max = min(loop.dt_min, float(st[3])), max(loop.dt_max, float(st[4]))
+                if sim.steps:  # (dt_min: without the steps shortened to land on an output time)
+                    loop.dt_min, loop.dt_max = sim.dt_min, max(loop.dt_max, float(st[S_DTMAX]))
                 self.log_out()
             self._after_advance(bar, steps0, c0)
 
@@ -246,16 +361,13 @@ class RunLoop:
         sim._resume = None
         status, message, notes = "completed", "", []
         bar = None
-        seg_out0 = seg_ck0 = 0.0
-        t0 = time.perf_counter()
         started = False
         compile_s = self._compile()  # (a KeyboardInterrupt here ends the run before anything is written)
         self.stop.__enter__()
         sim.stop = self.stop
         try:
             self._start(resume, compile_s)
-            seg_out0, seg_ck0 = self.loop.output_s, self.loop.checkpoint_s
-            t0 = time.perf_counter()
+            self._seg = (time.perf_counter(), self.loop.output_s, self.loop.checkpoint_s)
             started = True
             if self.progress and sys.stderr.isatty():
                 from tqdm import tqdm
@@ -295,12 +407,13 @@ class RunLoop:
         finally:
             self.stop.__exit__(None, None, None)
             if started:
-                lp = self.loop
-                lp.loop_s += time.perf_counter() - t0 - (lp.output_s - seg_out0) - (lp.checkpoint_s - seg_ck0)
+                self.loop.loop_s = self._loop_seconds()
+                self._seg = None
             if bar is not None:
                 bar.close()
         if not started:  # interrupted while compiling or restoring: nothing to report
             raise KeyboardInterrupt
+        self.animation, anim_note = self._animate(status)
         message = "; ".join([m for m in [message] + notes if m])
         files = checkpoint.checkpoint_files(out)
         if status == "unstable" and files and int(files[-1].stem[5:]) == sim.steps:
@@ -308,6 +421,7 @@ class RunLoop:
         elif (status != "completed" or notes) and files:
             message += (f"; resume from the checkpoint at step {int(files[-1].stem[5:])} (t = "
                         f"{checkpoint.read_meta(files[-1])['t']:.5g} s) with: emps run --resume {out}")
+        message = "; ".join(m for m in (message, anim_note) if m)
         try:
             if self.run_log is not None and not self.run_log.closed:
                 self.log(f"{status}{': ' + message if message else ''}")
@@ -317,6 +431,24 @@ class RunLoop:
             w.close()
         self.snaps.close()
         return self._finish(status, message, files)
+
+    def _animate(self, status: str) -> tuple[Path | None, str]:
+        """The run's animation from its VTU frames (``output.animation``, at least two frames; not
+        after a failed output), timed as output; returns (its path or None, a note when it could
+        not be made)."""
+        if status == "failed" or not getattr(self.sim.case.output, "animation", False) or self.pvd is None or len(self.pvd.entries) < 2:
+            return None, ""
+        t0 = time.perf_counter()
+        try:
+            from emps.outputs.animation import write_animation
+
+            return Path(write_animation(self.out)), ""
+        except KeyboardInterrupt:
+            return None, "the animation was not made (interrupted): make it with emps animate"
+        except Exception as e:  # never a crash: the run itself is done
+            return None, f"the animation could not be made ({type(e).__name__}: {one_line(e)})"
+        finally:
+            self.loop.output_s += time.perf_counter() - t0
 
     def _finish(self, status: str, message: str, files) -> RunResult:
         sim, case, p, loop, out = self.sim, self.sim.case, self.sim.particles, self.loop, self.out
@@ -328,10 +460,11 @@ class RunLoop:
             "steps": sim.steps, "t_end": sim.t, "wall_time_s": loop.loop_s, "compile_time_s": loop.compile_s,
             "output_time_s": loop.output_s, "checkpoint_time_s": loop.checkpoint_s,
             "particle_steps_per_s": n_part * sim.steps / loop.loop_s if loop.loop_s > 0 else 0.0,
-            "dt_min_s": loop.dt_min if sim.steps else None, "dt_max_s": loop.dt_max if sim.steps else None,
+            "dt_min_s": loop.dt_min if sim.steps and math.isfinite(loop.dt_min) else None, "dt_max_s": loop.dt_max if sim.steps else None,
             "threads": numba.get_num_threads(), "emps_version": __version__, "numba_version": numba.__version__,
             "signal": self.stop.name,
             "checkpoint": str(files[-1].relative_to(out)) if files else None,
+            "animation": _relative(getattr(self, "animation", None), out),
             "resumed_at_steps": loop.resumed_at,
             "derived": {
                 "l0_m": prm.l0, "sound_speed_m_s": prm.sound_speed,

@@ -15,10 +15,10 @@ import numpy as np
 
 from emps.geometry.fluid import fluid_particles
 from emps.case.params import RunParameters
-from emps.case.schema import Case
+from emps.case.schema import Case, CaseError
 from emps.outputs.probes import ProbeSet
 from emps.particles import FLUID, Particles
-from emps.stepper.driver import J_CLAMPED, J_NACT, J_STEPS, LEFT_DOMAIN, S_T, S_UMAX, UNSTABLE
+from emps.stepper.driver import J_CLAMPED, J_NACT, J_STEPS, LEFT_DOMAIN, S_DTMIN, S_T, S_UMAX, UNSTABLE
 from emps.stepper.engine import Engine
 from emps.runtime.results import RunResult, RunUnstable
 from emps.walls import WALL_MODELS
@@ -68,6 +68,16 @@ class Simulation:
     @umax.setter
     def umax(self, v: float) -> None:
         self.engine.st[S_UMAX] = v
+
+    @property
+    def dt_min(self) -> float:
+        """The smallest step taken so far (s), the steps shortened to land on an output time left
+        out (inf before the first full step)."""
+        return float(self.engine.st[S_DTMIN])
+
+    @dt_min.setter
+    def dt_min(self, v: float) -> None:
+        self.engine.st[S_DTMIN] = v
 
     @property
     def list_builds(self) -> tuple[int, int]:
@@ -173,51 +183,111 @@ class Simulation:
 
     # -- the run ----------------------------------------------------------------------------
     @classmethod
-    def from_checkpoint(cls, folder: str | Path, case=None, overrides=None) -> "Simulation":
+    def from_checkpoint(cls, folder: str | Path, case=None, overrides=None, progress: bool = False) -> "Simulation":
         """A simulation that continues the run in ``folder`` from its newest checkpoint when run
         (in the same folder). ``case`` and ``overrides`` may change only the keys listed in
-        ``checkpoint.RESUME_MAY_CHANGE`` (the end time, the checkpoint policy, the memory limit)."""
-        from emps.runtime import checkpoint
+        ``checkpoint.RESUME_MAY_CHANGE`` (the end time, the checkpoint policy, the memory limit).
 
-        ck = checkpoint.latest(folder)
-        sim = cls(checkpoint.resume_case(ck, case, overrides))
+        Damaged checkpoints newer than the one used are reported (stderr, and run.log when the run
+        starts). A folder with no usable checkpoint whose run is known (``summary.json`` holds the
+        resolved case from the start of the run) starts that run again from the beginning, in the
+        same folder; it then gives what the run done in one go gives. CaseError otherwise."""
+        import json
+        import sys
+
+        from emps.runtime import checkpoint
+        from emps.runtime.loop import announce_compile
+
+        folder = Path(folder)
+        ck, skipped = checkpoint.scan(folder)
+        notes = [f"checkpoint {f} is damaged, skipped ({why})" for f, why in skipped]
+        if ck is not None:
+            new = checkpoint.resume_case(ck, case, overrides)
+            if skipped:
+                notes[-1] += f"; resuming from {ck.path.name}"
+        else:
+            try:
+                params = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["parameters"]
+                if not isinstance(params, dict):
+                    raise TypeError("parameters is not a table")
+            except FileNotFoundError:
+                checkpoint.latest(folder)  # raises: no checkpoint and no summary.json
+                raise
+            except (OSError, ValueError, KeyError, TypeError) as e:
+                raise CaseError(f"--resume '{folder}': no usable checkpoint in {folder / checkpoint.FOLDER} and "
+                                f"summary.json does not say which case it is ({type(e).__name__}: {e})") from None
+            new = checkpoint.resume_case_of(params, case, overrides)
+            notes.append(f"no usable checkpoint in {folder / checkpoint.FOLDER}: starting the run again from the "
+                         "beginning")
+        for n in notes:
+            sys.stderr.write(f"emps: {n}\n")
+        announce_compile(new, progress)
+        sim = cls(new)
         sim._resume = ck
-        sim._resume_folder = Path(folder)
+        sim._resume_folder = folder
+        sim._resume_notes = notes
         return sim
 
-    def run(self, out: str | Path | None = None, progress: bool = True) -> RunResult:
+    def run(self, out: str | Path | None = None, progress: bool = True, overwrite: bool = True) -> RunResult:
         """Run to ``time.end`` (or ``time.max_steps``), writing outputs and checkpoints in ``out``
         (default ``runs/<case name>``, or the resumed run's folder); see ``runtime.loop``.
+
+        ``out`` is locked while the run writes it (``run.lock``; CaseError if another live run
+        holds it). With ``overwrite=False`` a folder that already holds a run is refused
+        (CaseError) instead of replaced (``emps run`` without ``--overwrite``); a resumed run
+        writes into its own folder. A run refused before its first step leaves no folder behind.
 
         The summary's status is ``completed``, ``unstable`` (NaN, runaway speed, too many particles
         out), ``interrupted`` (SIGINT/SIGTERM: the step is finished and checkpointed) or ``failed``
         (an output could not be written, e.g. a full disk)."""
         from emps.runtime.loop import RunLoop
+        from emps.runtime.results import FolderLock, refuse_existing
 
+        own = getattr(self, "_resume_folder", None)
         if out is None:
-            out = getattr(self, "_resume_folder", None) or Path("runs") / self.case.case.name
+            out = own or Path("runs") / self.case.case.name
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        return RunLoop(self, out, progress).run()
+        mine = own is not None and out.resolve() == Path(own).resolve()
+        if not mine and not overwrite:
+            refuse_existing(out)
+        created = [d for d in [out, *out.parents] if not d.exists()]
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise CaseError(f"--out '{out}': cannot create the folder: {e.strerror or e}") from None
+        lock = FolderLock(out)
+        try:
+            lock.acquire()
+            if not mine and not overwrite:
+                refuse_existing(out)  # (again: a run may have finished there since the first look)
+            return RunLoop(self, out, progress).run()
+        finally:
+            lock.release()
+            for d in created:  # (only empty folders go: a run that wrote something keeps them)
+                try:
+                    d.rmdir()
+                except OSError:
+                    break
 
     def _initial_density(self) -> np.ndarray:
         return self.engine.number_density()
 
 
-def run(case, out=None, overrides=None, progress: bool = False) -> RunResult:
-    """Load a case (built-in name, path or Case), apply overrides, run it; see ``Simulation.run``."""
+def run(case, out=None, overrides=None, progress: bool = False, overwrite: bool = True) -> RunResult:
+    """Load a case (built-in name, path or Case), apply overrides, run it; see ``Simulation.run``
+    (``overwrite=False``: refuse a folder that already holds a run, as ``emps run`` does)."""
     from emps.case.schema import load_case
 
     if not isinstance(case, Case):
         case = load_case(case, overrides)
     elif overrides:
         raise ValueError("overrides need a case name or path, not a loaded Case")
-    return Simulation(case).run(out, progress=progress)
+    return Simulation(case).run(out, progress=progress, overwrite=overwrite)
 
 
 def resume(folder, overrides=None, progress: bool = False, case=None) -> RunResult:
     """Continue the run in ``folder`` from its newest checkpoint; see ``Simulation.from_checkpoint``."""
-    return Simulation.from_checkpoint(folder, case, overrides).run(folder, progress=progress)
+    return Simulation.from_checkpoint(folder, case, overrides, progress=progress).run(folder, progress=progress)
 
 
 def read_probes(path: str | Path) -> dict[str, np.ndarray]:

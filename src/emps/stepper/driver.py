@@ -10,7 +10,7 @@ step is a small state machine (``si[J_PHASE]``) so that a rebuild in the middle 
 where it stopped.
 
 Mutable state lives in two small arrays (saved in checkpoints as they are): ``st`` (float:
-``S_*``) and ``si`` (int: ``J_*``).
+``S_*``; ``S_DTMIN`` leaves out the steps shortened to land on ``t_stop``) and ``si`` (int: ``J_*``).
 """
 
 from __future__ import annotations
@@ -204,7 +204,7 @@ def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, 
             if prm.smoothing > 0.0:
                 passes.smooth(D, X2, P, PS, nbr, cnt, stride, n_act, prm)
             if prm.gradient_model != GRAD_SUM:
-                passes.pmin(X2, P, Pmin, nbr, cnt, stride, n_act, prm)
+                passes.pmin(D, X2, P, Pmin, nbr, cnt, stride, n_act, prm)
             vmax, bad, dmax, out = passes.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride,
                                                   n_act, prm, dt, wf, wi)
             umax = vmax if bad == 0 else math.nan
@@ -215,7 +215,8 @@ def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, 
                 st[S_T] += dt
             si[J_STEPS] += 1
             si[J_SINCE] += 1
-            st[S_DTMIN] = min(st[S_DTMIN], dt)
+            if not si[J_CLAMPED]:  # the smallest physical step: not one shortened to land on t_stop
+                st[S_DTMIN] = min(st[S_DTMIN], dt)
             st[S_DTMAX] = max(st[S_DTMAX], dt)
             st[S_DISP] = dmax
             si[J_PHASE] = 0

@@ -48,6 +48,7 @@ class StepParams(NamedTuple):
     laplacian_model: int
     gradient_model: int
     pressure_model: int
+    collision_model: int
     interval: int  #: steps between scheduled list rebuilds
     n_fluid: int  #: fluid slots (active and OUT)
     n_list: int  #: fluid and wall slots: the rows that have lists
@@ -77,7 +78,7 @@ def step_params(run, grid, n_fluid: int, n_list: int, r_list: float) -> StepPara
         lo0=float(lo[0]), lo1=float(lo[1]), lo2=float(lo[2]), hi0=float(hi[0]), hi1=float(hi[1]), hi2=float(hi[2]),
         smoothing=float(run.smoothing), inv_cell=float(grid.inv_h), r_list=float(r_list),
         laplacian_model=int(run.laplacian_model), gradient_model=int(run.gradient_model),
-        pressure_model=int(run.pressure_model.code), interval=int(run.interval), n_fluid=int(n_fluid),
+        pressure_model=int(run.pressure_model.code), collision_model=int(run.collision_model), interval=int(run.interval), n_fluid=int(n_fluid),
         n_list=int(n_list), reach=int(grid.reach), wall_wall=int(run.gradient_model != GRAD_SUM),
         **{k: float(v) for k, v in run.pressure_model.kernel_params()._asdict().items()},
     )

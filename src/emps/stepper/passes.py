@@ -30,8 +30,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from emps.physics.operators import GRAD_SUM, density_row, gradient_row, laplacian_row, minimum_row
-from emps.physics.pairs import carried_average, collision_row, smoothed_pressure
+from emps.physics.operators import density_row, gradient_row, laplacian_row, minimum_row
+from emps.physics.pairs import COLLISION_FIXED, carried_average, collision_row, smoothed_pressure
 from emps.physics.pressure import pressure_of
 from emps.walls.hooks import wall_collision, wall_constrain, wall_density, wall_gradient, wall_laplacian
 
@@ -92,7 +92,7 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, 
         return 0
     hit = False
     du0 = du1 = du2 = 0.0
-    if close > 0:
+    if close > 0 and prm.collision_model == COLLISION_FIXED:
         du0, du1, du2, hit = collision_row(D, i, X, U, nbr, a, a + cnt[0, i], a + cnt[2, i], c2, prm.restitution)
     v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.restitution, wf, wi)
     if whit:
@@ -160,14 +160,14 @@ def smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm):
 
 
 @njit(parallel=True, **KW)
-def pmin(X, P, Pmin, nbr, cnt, stride, n_act, prm):
+def pmin(D, X, P, Pmin, nbr, cnt, stride, n_act, prm):
     """``Pmin[i]`` = the neighbourhood minimum of P of the active fluid and the wall rows."""
     nf, n_list = prm.n_fluid, prm.n_list
     re = prm.re_gradient
     n_rows = n_act + n_list - nf
     for r in prange(n_rows):
         i = np.int64(r) if r < n_act else np.int64(nf + r - n_act)
-        Pmin[i] = minimum_row(i, X, P, nbr, i * stride, i * stride + cnt[1, i], re * re)
+        Pmin[i] = minimum_row(D, i, X, P, nbr, i * stride, i * stride + cnt[1, i], re * re)
 
 
 # -- 4. correct ------------------------------------------------------------------------------------
@@ -222,6 +222,3 @@ def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n
         out += o
     return vmax, bad, dmax, out
 
-
-__all__ = ["predict", "density", "density_rows", "density_rows_serial", "walls", "smooth", "pmin", "correct",
-           "GRAD_SUM"]

@@ -62,12 +62,15 @@ def validator_for(case: str | Path | Case) -> Validator:
 
 
 def validate(case: str | Path, out: str | Path | None = None, from_run: str | Path | None = None,
-             overrides: list[str] | dict | None = None, progress: bool = False, report: bool = True) -> ValidationResult:
-    """Run ``case`` (or read the finished run in ``from_run``) and validate it into ``out``.
+             overrides: list[str] | dict | None = None, progress: bool = False, report: bool = True,
+             overwrite: bool = True) -> ValidationResult:
+    """Run ``case`` (or read the completed run in ``from_run``) and validate it into ``out``.
 
     Without ``from_run``, the run's outputs go to ``out`` (default ``runs/<case>``) as with
-    ``emps run``; with it, ``validation.json`` and the report go to ``out`` (default: the run's
-    folder). Raises CaseError on bad input."""
+    ``emps run`` (``overwrite=False``, as ``emps validate`` without ``--overwrite``: a folder
+    that already holds a run is refused); with it, ``validation.json`` and the report go to
+    ``out`` (default: the run's folder), and a run that did not complete (running, killed,
+    interrupted, unstable, failed) is refused. Raises CaseError on bad input."""
     v = validator_for(case)
     if from_run is not None:
         if overrides:
@@ -75,17 +78,26 @@ def validate(case: str | Path, out: str | Path | None = None, from_run: str | Pa
         rd = RunData.load(from_run)
         if rd.case.case.name != v.name:
             raise CaseError(f"--from '{from_run}': that run is case '{rd.case.case.name}', not '{v.name}'")
+        if rd.status != "completed":
+            from emps.runtime.results import describe_folder
+
+            span = "" if rd.status == "running" else \
+                f" (it stopped at t = {rd.summary.get('t_end') or 0:.4g} s of {rd.case.time.end:g} s)"
+            raise CaseError(f"--from '{from_run}': it holds {describe_folder(rd.run_dir)}, which did not complete"
+                            f"{span}; " + ("run it again with other parameters" if rd.status == "unstable" else
+                                           f"continue it with emps run --resume {from_run}, then validate it"))
         out = Path(out) if out is not None else rd.run_dir
     else:
+        from emps.runtime.loop import announce_compile
+        from emps.runtime.results import refuse_existing
         from emps.runtime.simulation import Simulation
 
         c = load_case(case, overrides)
         out = Path(out) if out is not None else Path("runs") / c.case.name
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise CaseError(f"--out '{out}': cannot create the folder: {e.strerror}") from None
-        Simulation(c).run(out, progress=progress)
+        if not overwrite:
+            refuse_existing(out, f"validate it with --from {out}, or " if (out / "summary.json").exists() else "")
+        announce_compile(c, progress)
+        Simulation(c).run(out, progress=progress, overwrite=overwrite)
         rd = RunData.load(out)
     return validate_run(rd, v, out, report=report)
 
@@ -99,6 +111,7 @@ def validate_run(rd: RunData, v: Validator, out: Path, report: bool = True) -> V
         "case": v.name, "title": v.title, "run_dir": str(rd.run_dir), "status": rd.status,
         "message": rd.summary.get("message", ""), "t_end": rd.summary.get("t_end"),
         "l0_m": rd.case.resolution.l0, "wall_time_s": rd.summary.get("wall_time_s"),
+        "case_end_s": rd.case.time.end,  # (t_end below it: the metrics cover t = 0 to t_end only)
         "metrics": metrics,
     }
     write_json(out / "validation.json", doc)
