@@ -25,7 +25,7 @@ of spacing ``l0 / N`` whose nodes include every lattice position, so that:
 - interpolation (multilinear) is linear in the node values, so the interpolated box sum is the
   sum over the box's points of the interpolant of each point's pair function: exact at lattice
   positions (to rounding), and off the lattice within the interpolation error of pair functions
-  of points at least 1.5 l0 away (measured in ``tests/test_one_layer.py``).
+  of points at least 1.5 l0 away (measured in ``tests/walls/test_one_layer.py``).
 
 Shapes: a table is ``[n^d, n_comp]`` (node index ``(i0 n + i1) n + i2``), with components
 ``COMP_DENSITY``, ``COMP_LAPLACIAN``, then ``G`` (d), then ``M`` (d(d+1)/2, upper triangle row by
