@@ -303,15 +303,23 @@ def test_resume_without_a_checkpoint_starts_the_known_run_again(reference, tmp_p
 
 
 def test_resumed_run_sums_the_loop_time_of_its_segments(tmp_path):
-    # Speeds are timings on a shared machine: within a factor 1.5 of the one-go run's (the bug this
-    # guards against, a resumed run counting only its last segment, gives a factor 2 here).
+    """No timing is compared (a shared machine): the resumed run's loop time is the first segment's
+    (stored in its final checkpoint) plus its own, so it is at least the first's (the bug: a resume
+    counted its last segment only, and its speed came out doubled), and its speed is its particle
+    steps over that sum."""
     over = {"resolution.l0": 0.024, "time.end": 0.4, "output.vtu": False, "output.snapshots": False}
     one = emps.run("dambreak", out=tmp_path / "one", overrides=over)
     first = emps.run("dambreak", out=tmp_path / "two", overrides={**over, "time.end": 0.2})
     meta = checkpoint.read_meta(checkpoint.checkpoint_files(tmp_path / "two")[-1])
     assert 0 < meta["loop_s"] <= first.summary["wall_time_s"]  # the final checkpoint holds the loop time
     resumed = emps.resume(tmp_path / "two", overrides={"time.end": 0.4})
-    assert resumed.summary["steps"] == one.summary["steps"]
-    assert resumed.summary["wall_time_s"] >= first.summary["wall_time_s"]
-    ratio = resumed.summary["particle_steps_per_s"] / one.summary["particle_steps_per_s"]
-    assert 1 / 1.5 < ratio < 1.5, ratio
+    s = resumed.summary
+    assert s["steps"] == one.summary["steps"] > first.summary["steps"]
+    assert s["wall_time_s"] > meta["loop_s"]
+    n_part = s["n_fluid"] + s["n_wall"] + s["n_dummy"] - s["n_out"]
+    assert s["particle_steps_per_s"] == pytest.approx(n_part * s["steps"] / s["wall_time_s"], rel=1e-12)
+    # resuming a finished run runs no step: its loop time is the stored one, not ~0 (the bug's 193 M p-steps/s)
+    stored = checkpoint.read_meta(checkpoint.checkpoint_files(tmp_path / "one")[-1])["loop_s"]
+    again = emps.resume(tmp_path / "one")
+    assert again.summary["steps"] == one.summary["steps"]
+    assert again.summary["wall_time_s"] >= stored > 0

@@ -169,7 +169,7 @@ def test_dask_is_an_optional_extra_loaded_only_by_scheduler(tmp_path, capsys, mo
     import tomllib
     from pathlib import Path
 
-    proj = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    proj = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())["project"]
     assert not any(d.startswith("distributed") or d.startswith("dask") for d in proj["dependencies"])
     assert any(d.startswith("distributed") for d in proj["optional-dependencies"]["dask"])
     assert not any("distributed" in d or "dask" in d for d in proj["optional-dependencies"]["test"])

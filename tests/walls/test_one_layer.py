@@ -611,7 +611,7 @@ def test_wallfit_command_and_its_file(tmp_path, capsys):
                  "--set", f"wall.polynomial_file={out}", "--set", "output.vtu=false", "--set", "output.snapshots=false"]) == 0
     s = json.loads((run / "summary.json").read_text())
     assert s["derived"]["wall"]["polynomial"]["source"].startswith("emps wallfit")
-    assert main(["run", "dambreak", "--quiet", "--out", str(run), "--set", "kernel.radius_density=2.1",
+    assert main(["run", "dambreak", "--quiet", "--out", str(run), "--overwrite", "--set", "kernel.radius_density=2.1",
                  "--set", "wall.model=one-layer", "--set", "wall.density_function=polynomial",
                  "--set", f"wall.polynomial_file={out}"]) == 2
     assert "wall.polynomial_file" in capsys.readouterr().err
