@@ -63,27 +63,38 @@ def main(argv=None):
     st = eng.stride
     reps = max(5, int(3e6 / p.n_total))
     dt = 1e-12  # the state barely moves while timed
-    prm, wf, wi = eng.prm, eng.wf, eng.wi
+    prm, wf, wi, wp = eng.prm, eng.wf, eng.wi, eng.wp
     D, W = p.dim, 0 if a.without_wall_terms else sim.wall.code
 
-    def bind(fn, *constants):
-        """``fn`` with its leading compile-time constants (dimension, wall code) bound, as the driver
-        calls it (numba literals)."""
-        @numba.njit
-        def call(*args):
-            return fn(*constants, *args)
-        return call
+    # the passes with the dimension and the wall code as constants (numba literals), as the driver calls them
+    @numba.njit
+    def predict(X, U, X2, U2, Xref, nbr, cnt, st, n_act, prm, dt, wf, wi, wp):
+        return S.predict(D, W, X, U, X2, U2, Xref, nbr, cnt, st, n_act, prm, dt, wf, wi, wp)
 
-    predict, density, walls = bind(S.predict, D, W), bind(S.density, D, W), bind(S.walls, D)
-    correct, density_rows = bind(S.correct, D, W), bind(S.density_rows, D, W)
+    @numba.njit
+    def density(X, U, N, P, DU, moved, nbr, cnt, st, n_act, prm, wf, wi, wp):
+        return S.density(D, W, X, U, N, P, DU, moved, nbr, cnt, st, n_act, prm, wf, wi, wp)
+
+    @numba.njit
+    def walls(X, P, nbr, cnt, st, prm):
+        return S.walls(D, X, P, nbr, cnt, st, prm)
+
+    @numba.njit
+    def correct(X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, st, n_act, prm, dt, wf, wi, wp):
+        return S.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, st, n_act, prm, dt, wf, wi, wp)
+
+    @numba.njit
+    def density_rows(X, U, N, P, DU, moved, nbr, cnt, st, rows, n_rows, prm, wf, wi, wp):
+        return S.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, st, rows, n_rows, prm, wf, wi, wp)
+
     X, U = p.xt, p.ut
     rows = np.arange(n_act, dtype=np.int64)
     timings = {
-        "predict (Laplacian, u*, x*)": lambda: predict(X, U, eng.X2, eng.U2, eng.Xref, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi),
-        "density (n, P, collision check)": lambda: density(eng.X2, eng.U2, p.number_density, p.pressure, eng.DU, eng.moved, eng.nbr, eng.cnt, st, n_act, prm, wf, wi),
+        "predict (Laplacian, u*, x*)": lambda: predict(X, U, eng.X2, eng.U2, eng.Xref, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi, wp),
+        "density (n, P, collision check)": lambda: density(eng.X2, eng.U2, p.number_density, p.pressure, eng.DU, eng.moved, eng.nbr, eng.cnt, st, n_act, prm, wf, wi, wp),
         "walls (wall pressure)": lambda: walls(eng.X2, p.pressure, eng.nbr, eng.cnt, st, prm),
-        "correct (gradient, u, x, checks)": lambda: correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi),
-        "density of all rows (reference for a full recompute)": lambda: density_rows(eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows, n_act, prm, wf, wi),
+        "correct (gradient, u, x, checks)": lambda: correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi, wp),
+        "density of all rows (reference for a full recompute)": lambda: density_rows(eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows, n_act, prm, wf, wi, wp),
     }
     res = {k: best(f, reps) for k, f in timings.items()}
     res["list rebuild (sort + lists)"] = best(lambda: eng.rebuild(), max(3, reps // 10))

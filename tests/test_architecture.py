@@ -106,8 +106,9 @@ def _code_lines(f: Path) -> dict[int, str]:
 
 
 def test_the_weight_of_eq_4_is_written_once():
-    """``re / r - 1`` (whatever its names) appears in one place of src/: ``physics.kernel``."""
-    pattern = re.compile(r"\b(re\w*|radius)\s*/\s*[^-+*/]+?-\s*1(\.0)?\b")
+    """``re / r - 1`` or ``re * (1/r) - 1`` (whatever its names) appears in one place of src/:
+    ``physics.kernel``."""
+    pattern = re.compile(r"\b(re\w*|radius)\s*[/*]\s*[^-+*/]+?-\s*1(\.0)?\b")
     hits = [f"{f.relative_to(SRC)}:{k}" for f in sorted((SRC / "emps").rglob("*.py"))
             for k, code in _code_lines(f).items() if pattern.search(code)]
     assert len(hits) == 1 and hits[0].startswith("emps/physics/kernel.py"), hits

@@ -242,7 +242,7 @@ def _wallfit_samples(case, t_end: float, every: int, progress=None):
     for a, nb in enumerate(tree.query_ball_point(x, re_n)):
         if nb:
             r = np.sqrt(((removed[nb] - x[a]) ** 2).sum(axis=1))
-            z[a] = np.where(r < re_n, weight_np(r, re_n), 0.0).sum()
+            z[a] = np.where(r < re_n, weight_np(1.0 / r, re_n), 0.0).sum()
     k, s = classify(one.geometry, x, band, d)
     samples = {kk: (s[k == kk, :kk], z[k == kk]) for kk in range(1, d + 1)}
     return samples, x, z, one, multi.steps

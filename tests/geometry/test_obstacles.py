@@ -144,10 +144,10 @@ def _engine_density(sim):
 
 
 @numba.njit
-def _wall_density(X, wf, wi, out):
+def _wall_density(X, wf, wi, wp, out):
     """The engine's one-layer density term (near-wall mask included) at the columns of X."""
     for i in range(X.shape[1]):
-        out[i] = T.density(2, i, X, wf, wi) if X.shape[0] == 2 else T.density(3, i, X, wf, wi)
+        out[i] = T.density(2, i, X, wf, wi, wp) if X.shape[0] == 2 else T.density(3, i, X, wf, wi, wp)
 
 
 def _direct_density(points, x, re):
@@ -195,7 +195,7 @@ def test_one_layer_density_equals_multilayer_around_box(which):
     n_multi, n_one = _engine_density(multi), _engine_density(one)
     assert np.abs(n_one - n_multi).max() <= ROUNDING * n_multi.max()
     z = np.zeros(nf)
-    _wall_density(np.ascontiguousarray(xf.T), one.engine.wf, one.engine.wi, z)
+    _wall_density(np.ascontiguousarray(xf.T), one.engine.wf, one.engine.wi, one.engine.wp, z)
     z_ref = _direct_density(one.wall.geometry.virtual_points(), xf, one.params.re_density)
     assert np.abs(z - z_ref).max() <= ROUNDING * n_multi.max()
     # the box's removed layers matter: particles next to the box get part of their density from them

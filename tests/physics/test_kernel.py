@@ -28,15 +28,15 @@ def test_lambda_scales_with_l0_squared():
 
 
 def test_weight_function_is_the_formula_and_in_support_masks_it():
-    """Eq 4: ``weight`` is the formula re/r - 1 alone (compiled and NumPy alike); the support
-    0 < r < re is ``in_support`` on squared distances, which callers use to mask it: beyond re the
-    formula is negative, and at r = 0 infinite, and neither may reach a sum."""
+    """Eq 4: ``weight`` is the formula re/r - 1 alone, given 1/r (compiled and NumPy alike); the
+    support 0 < r < re is ``in_support`` on squared distances, which callers use to mask it: beyond
+    re the formula is negative, and at r = 0 infinite, and neither may reach a sum."""
     r = np.array([0.5, 1.0, 2.0, 3.5, 4.0])
-    np.testing.assert_allclose([weight(v, 3.5) for v in r], 3.5 / r - 1, rtol=1e-15)
-    np.testing.assert_allclose(weight_np(r, 3.5), 3.5 / r - 1, rtol=1e-15)
-    assert weight(4.0, 3.5) == pytest.approx(-0.125, rel=1e-15)  # unmasked: the caller's job
+    np.testing.assert_allclose([weight(1.0 / v, 3.5) for v in r], 3.5 / r - 1, rtol=1e-15)
+    np.testing.assert_allclose(weight_np(1.0 / r, 3.5), 3.5 / r - 1, rtol=1e-15)
+    assert weight(1.0 / 4.0, 3.5) == pytest.approx(-0.125, rel=1e-15)  # unmasked: the caller's job
     assert [bool(in_support(v * v, 3.5**2)) for v in (0.0, 0.5, 3.4999, 3.5, 4.0)] == [False, True, True, False, False]
-    masked = [weight(v, 3.5) if in_support(v * v, 3.5**2) else 0.0 for v in (1.0, 3.5, 4.0)]
+    masked = [weight(1.0 / v, 3.5) if in_support(v * v, 3.5**2) else 0.0 for v in (1.0, 3.5, 4.0)]
     assert masked == [pytest.approx(2.5), 0.0, 0.0]
 
 

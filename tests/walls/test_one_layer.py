@@ -67,19 +67,19 @@ def _density_in_input_order(sim):
 
 
 @njit
-def _terms_at(X, U, P, pmin, grad_model, nbr, nf, wf, wi, out):
+def _terms_at(X, U, P, pmin, grad_model, nbr, nf, wf, wi, wp, out):
     """The one-layer wall's public terms (as the engine's passes call them) at the first ``nf``
     columns of X: out[i] = (Z_n, unscaled Laplacian term [3], unscaled gradient term [3]); ``nbr``
     the first-layer wall particles (columns of X) that the gradient's P~ averages over."""
     for i in range(nf):
         if X.shape[0] == 2:
-            z = T.density(2, i, X, wf, wi)
-            la = T.laplacian(2, i, X, U, wf, wi)
-            gr = T.gradient(2, i, X, P, pmin, grad_model, nbr, 0, len(nbr), wf, wi)
+            z = T.density(2, i, X, wf, wi, wp)
+            la = T.laplacian(2, i, X, U, wf, wi, wp)
+            gr = T.gradient(2, i, X, P, pmin, grad_model, nbr, 0, len(nbr), wf, wi, wp)
         else:
-            z = T.density(3, i, X, wf, wi)
-            la = T.laplacian(3, i, X, U, wf, wi)
-            gr = T.gradient(3, i, X, P, pmin, grad_model, nbr, 0, len(nbr), wf, wi)
+            z = T.density(3, i, X, wf, wi, wp)
+            la = T.laplacian(3, i, X, U, wf, wi, wp)
+            gr = T.gradient(3, i, X, P, pmin, grad_model, nbr, 0, len(nbr), wf, wi, wp)
         out[i, 0] = z
         for k in range(3):
             out[i, 1 + k] = la[k]
@@ -96,27 +96,27 @@ def _terms(sim, X, U=None, P=None, pmin=None, grad_model=0):
     pmin = np.zeros(n) if pmin is None else pmin
     nbr = np.nonzero(kind == WALL)[0].astype(np.int32)
     out = np.zeros((nf, 7))
-    _terms_at(X, U, P, pmin, grad_model, nbr, nf, sim.engine.wf, sim.engine.wi, out)
+    _terms_at(X, U, P, pmin, grad_model, nbr, nf, sim.engine.wf, sim.engine.wi, sim.engine.wp, out)
     return out
 
 
 @njit
-def _table_components(X, wf, wi, out):
+def _table_components(X, wf, wi, wp, out):
     """Every tabulated component (density, Laplacian weight, G in l0 units, M) of the removed
     layers at the columns of X, all boxes (``_table_sum``)."""
     for i in range(X.shape[1]):
         for c in range(out.shape[1]):
             if X.shape[0] == 2:
-                out[i, c] = T._table_sum(2, wf, wi, X[0, i], X[1, i], 0.0, c, False)
+                out[i, c] = T._table_sum(2, wf, wi, wp, X[0, i], X[1, i], 0.0, c, False)
             else:
-                out[i, c] = T._table_sum(3, wf, wi, X[0, i], X[1, i], X[2, i], c, False)
+                out[i, c] = T._table_sum(3, wf, wi, wp, X[0, i], X[1, i], X[2, i], c, False)
 
 
 @njit
-def _public_density(X, wf, wi, out):
+def _public_density(X, wf, wi, wp, out):
     """The engine's density term (``terms.density``, near-wall mask included) at the columns of X."""
     for i in range(X.shape[1]):
-        out[i] = T.density(2, i, X, wf, wi) if X.shape[0] == 2 else T.density(3, i, X, wf, wi)
+        out[i] = T.density(2, i, X, wf, wi, wp) if X.shape[0] == 2 else T.density(3, i, X, wf, wi, wp)
 
 
 def _brute(points, x, re_n, re_l, re_g, higher_order=False):
@@ -337,12 +337,12 @@ def test_exact_sums_off_lattice(dim):
     vp = w.geometry.virtual_points()
     ref = _brute(vp, x, prm.re_density, prm.re_laplacian, prm.re_gradient)
     got = np.zeros_like(ref)
-    _table_components(X, sim.engine.wf, sim.engine.wi, got)
+    _table_components(X, sim.engine.wf, sim.engine.wi, sim.engine.wp, got)
     got[:, 2:2 + dim] /= l0  # G is tabulated in l0 units
     # the engine's density term (behind the near-wall mask) gives the same Z (to rounding: the
     # wrappers are compiled with other fastmath flags than the terms' own)
     z_term = np.zeros(len(x))
-    _public_density(X, sim.engine.wf, sim.engine.wi, z_term)
+    _public_density(X, sim.engine.wf, sim.engine.wi, sim.engine.wp, z_term)
     assert np.abs(z_term - got[:, 0]).max() <= ROUNDING * prm.n0
     h, re = 1.0 / w.nodes_per_l0, prm.re_density / l0
     bound = np.zeros(len(x))

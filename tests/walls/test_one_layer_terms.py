@@ -194,9 +194,9 @@ def test_engine_one_layer_impact_and_diagnostics():
 
 
 @njit
-def _constrain_all(X, U, slots, record, wf, wi):
+def _constrain_all(X, U, slots, record, wf, wi, wp):
     for i in range(X.shape[1]):
-        T.constrain(2, i, X, U, slots[i], record, wf, wi)
+        T.constrain(2, i, X, U, slots[i], record, wf, wi, wp)
 
 
 def test_impermeability_by_its_definition():
@@ -221,10 +221,10 @@ def test_impermeability_by_its_definition():
     c = np.array(cases)
     slots = np.array([4, 0, 5, 2, 1, 3], np.int64)  # columns are not slots
     for record in (False, True):
-        wf, wi, wall_min, contacts = sim.wall.pack(sim.wall.wall_data(sim.params), len(c))
+        wf, wi, wp, wall_min, contacts = sim.wall.pack(sim.wall.wall_data(sim.params), len(c))
         X = np.ascontiguousarray(c[:, :2].T)
         U = np.ascontiguousarray(c[:, 2:4].T)
-        _constrain_all(X, U, slots, record, wf, wi)
+        _constrain_all(X, U, slots, record, wf, wi, wp)
         np.testing.assert_allclose(X.T, c[:, 4:6], rtol=0, atol=1e-15)
         np.testing.assert_allclose(U.T, c[:, 6:8], rtol=0, atol=1e-14)
         if record:
@@ -276,27 +276,27 @@ def test_near_wall_mask_is_conservative(dim):
     facing it) pass, the mask has the bit; and (2D) it does skip the tank's interior."""
 
     @njit
-    def tests(X, wf, wi, out):
+    def tests(X, wf, wi, wp, out):
         D = X.shape[0]
         for i in range(X.shape[1]):
-            m = T._mask(D, i, X, wf, wi) if D == 3 else T._mask(2, i, X, wf, wi)
-            a = T._near_any_box(D, i, X, wf, wi, True)
-            b = T._near_any_box(D, i, X, wf, wi, False)
+            m = T._mask(D, i, X, wf, wi, wp) if D == 3 else T._mask(2, i, X, wf, wi, wp)
+            a = T._near_any_box(D, i, X, wf, wi, wp, True)
+            b = T._near_any_box(D, i, X, wf, wi, wp, False)
             c = False  # the exact test of f_imp: within l0 of an element's plane while facing it
             for e in range(wi[0, T.H_NE]):
                 pd, out2 = T._element_distance(D, wf, wi, e, X[0, i], X[1, i], X[2, i] if D == 3 else 0.0)
-                c = c | ((abs(pd) < T._prm(wf, wi, T.E_L0)) & (out2 == 0.0))
+                c = c | ((abs(pd) < wp.l0) & (out2 == 0.0))
             out[0, i] = m
             out[1, i] = (1 if a else 0) | (2 if b else 0) | (4 if c else 0)
 
     case = load_case("dambreak", COARSE) if dim == 2 else _column_3d()
     sim = Simulation(case)
-    wf, wi = sim.engine.wf, sim.engine.wi
+    wf, wi, wp = sim.engine.wf, sim.engine.wi, sim.engine.wp
     tank = np.asarray(case.geometry.tank)
     rng = np.random.default_rng(3)
     X = np.ascontiguousarray((rng.uniform(-0.2, 1.2, (200_000 if dim == 2 else 400_000, dim)) * tank).T)
     out = np.zeros((2, X.shape[1]), np.int64)
-    tests(X, wf, wi, out)
+    tests(X, wf, wi, wp, out)
     exact, mask = out[1], out[0]
     for bit in (T.MASK_ANY_BOX, T.MASK_PRESSURE_BOX, T.MASK_ELEMENT):
         assert np.all(mask[(exact & bit) != 0] & bit), bit

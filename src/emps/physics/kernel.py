@@ -24,13 +24,15 @@ import numpy as np
 from numba import njit
 
 
-def _weight(r, re):
-    return re / r - 1.0
+def _weight(inv_r, re):
+    return re * inv_r - 1.0
 
 
-#: eq 4, ``w(r) = re/r - 1`` (dimensionless; r, re in m), the formula inside the support
-#: ``0 < r < re``: callers mask it with ``in_support`` (a select, not a branch, so that the pair
-#: loops vectorise). Compiled (inlined) for the passes; ``weight_np`` is the same formula on arrays.
+#: eq 4, ``w(r) = re/r - 1`` (dimensionless; re in m), given the inverse distance ``inv_r = 1/r``
+#: (1/m), inside the support ``0 < r < re``: callers mask it with ``in_support`` (a select, not a
+#: branch, so that the pair loops vectorise). The inverse is what the pair loops have at hand for
+#: one division: ``sqrt(1/r^2)``, whose ``1/r^2`` the gradient (eq 7) needs as well. Compiled
+#: (inlined) for the passes; ``weight_np`` is the same formula on arrays.
 weight = njit(inline="always", cache=True)(_weight)
 weight_np = _weight
 
@@ -64,7 +66,7 @@ class LatticeConstants:
     def compute(cls, radius: float, dim: int) -> "LatticeConstants":
         pts = lattice_offsets(radius, dim)
         r = np.sqrt((pts**2).sum(axis=1))
-        w = weight_np(r, radius)
+        w = weight_np(1.0 / r, radius)
         n0 = float(w.sum())
         return cls(radius, dim, n0, float((w * r**2).sum() / n0), float((radius / r).sum()))
 

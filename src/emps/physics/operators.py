@@ -50,7 +50,7 @@ def laplacian_weight(model, r2, re):
     """Weight of ``(phi_j - phi_i)`` in the Laplacian: ``w(r)`` (eq 8, dimensionless) or
     ``re / r^3`` (higher-order model, eq 17, 1/m^2), at squared distance r2 (m^2), unmasked."""
     if model == LAP_STANDARD:
-        return weight(math.sqrt(r2), re)
+        return weight(math.sqrt(1.0 / r2), re)
     r = math.sqrt(r2)
     return re / (r * r * r)
 
@@ -77,7 +77,7 @@ def density_row(D, i, X, nbr, a, b, re, re2, c2):
     for q in range(a, b):
         j = nbr[q]
         d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
-        w = weight(math.sqrt(r2), re)
+        w = weight(math.sqrt(1.0 / r2), re)
         s += w if in_support(r2, re2) else 0.0
         close += 1 if in_support(r2, c2) else 0
     return s, close
@@ -142,7 +142,8 @@ def gradient_row(D, model, i, X, P, pmin, nbr, a, b, re, re2):
         j = nbr[q]
         d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
         pmj = pmin[j] if model == GRAD_CMPS else 0.0
-        f = gradient_pair(model, pi, P[j], pmi, pmj) * weight(math.sqrt(r2), re) / r2  # f w(r) / r^2
+        ir2 = 1.0 / r2
+        f = gradient_pair(model, pi, P[j], pmi, pmj) * weight(math.sqrt(ir2), re) * ir2  # f w(r) / r^2
         f = f if in_support(r2, re2) else 0.0
         s0 += f * d0
         s1 += f * d1

@@ -129,7 +129,7 @@ def resort(D, X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, s
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist, ids,
-            nbr, cnt, stride, prm, st, si, wf, wi, grid, t_stop, max_steps, dt_given, max_phases):
+            nbr, cnt, stride, prm, st, si, wf, wi, wp, grid, t_stop, max_steps, dt_given, max_phases):
     """Run steps until ``t_stop`` (the step that reaches it is shortened to land on it), after
     ``max_steps`` steps, or until Python is needed; returns the reason (``REASONS``).
 
@@ -162,7 +162,7 @@ def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, 
                 dt = t_stop - t
             st[S_DT] = dt
             si[J_CLAMPED] = 1 if clamped else 0
-            dmax = passes.predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi)
+            dmax = passes.predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp)
             si[J_PHASE] = 1
             if dmax > half_skin2:
                 if not resort(D, X2, U2, X, U, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si,
@@ -171,7 +171,7 @@ def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, 
         elif ph == 1:
             n_act = si[J_NACT]
             dt = st[S_DT]
-            hits = passes.density(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, n_act, prm, wf, wi)
+            hits = passes.density(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, n_act, prm, wf, wi, wp)
             si[J_NMOVED] = 0
             si[J_PHASE] = 3
             if hits > 0:
@@ -193,9 +193,9 @@ def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, 
             else:
                 na = _affected_rows(mlist, si[J_NMOVED], nbr, cnt, stride, aff, alist)
             if na > SERIAL_ROWS:
-                passes.density_rows(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, prm, wf, wi)
+                passes.density_rows(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, prm, wf, wi, wp)
             else:  # a handful of rows: not worth waking the threads
-                passes.density_rows_serial(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, prm, wf, wi)
+                passes.density_rows_serial(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, prm, wf, wi, wp)
             si[J_PHASE] = 3
         else:
             n_act = si[J_NACT]
@@ -206,7 +206,7 @@ def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, 
             if prm.gradient_model != GRAD_SUM:
                 passes.pmin(D, X2, P, Pmin, nbr, cnt, stride, n_act, prm)
             vmax, bad, dmax, out = passes.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride,
-                                                  n_act, prm, dt, wf, wi)
+                                                  n_act, prm, dt, wf, wi, wp)
             umax = vmax if bad == 0 else math.nan
             st[S_UMAX] = umax
             if si[J_CLAMPED]:

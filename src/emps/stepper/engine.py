@@ -25,6 +25,7 @@ from emps.physics.kernel import lattice_offsets
 from emps.stepper import driver, passes
 from emps.stepper.driver import J_BUILDS, J_EARLY, J_NACT, J_PHASE, J_SINCE, J_STEPS, N_SI, N_ST, REBUILD, S_DTMIN, S_T, S_UMAX
 from emps.stepper.params import step_params
+from emps.walls.particles import NO_WALL_PARAMS
 
 
 @lru_cache(maxsize=None)
@@ -36,16 +37,16 @@ def compiled(D: int, W: int):
 
     @njit(cache=True, nogil=True)
     def advance(X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist, ids,
-                nbr, cnt, stride, prm, st, si, wf, wi, grid, t_stop, max_steps, dt_given, max_phases):
+                nbr, cnt, stride, prm, st, si, wf, wi, wp, grid, t_stop, max_steps, dt_given, max_phases):
         """``driver.advance`` with D and W as constants."""
         return driver.advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist,
-                              ids, nbr, cnt, stride, prm, st, si, wf, wi, grid, t_stop, max_steps, dt_given,
+                              ids, nbr, cnt, stride, prm, st, si, wf, wi, wp, grid, t_stop, max_steps, dt_given,
                               max_phases)
 
     @njit(cache=True)
-    def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi):
+    def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp):
         """``passes.density_rows`` with D and W as constants."""
-        passes.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi)
+        passes.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp)
 
     @njit(cache=True)
     def resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si, grid, early):
@@ -100,12 +101,12 @@ class Engine:
         self.nbr = np.zeros(self.n_list * self.stride, np.int32)
         self.cnt = np.zeros((3, self.n_list), np.int32)
         self.chunk_rows: int | None = None  #: rows per dynamically scheduled chunk (0: static; None: n_fluid / 4 threads)
-        # Wall-model data (emps.walls.hooks). A model without terms gets small zero arrays: the
-        # compiled hooks do not read them, but the driver's signature is the same for all.
+        # Wall-model data (emps.walls.hooks): arrays wf, wi and the named constants wp. A model
+        # without terms gets small zero arrays and an empty record: its hooks do not read them.
         if hasattr(wall, "engine_data"):
-            self.wf, self.wi = wall.engine_data(params, nf)
+            self.wf, self.wi, self.wp = wall.engine_data(params, nf)
         else:
-            self.wf, self.wi = np.zeros((8, 8)), np.zeros((2, 32), np.int64)
+            self.wf, self.wi, self.wp = np.zeros((8, 8)), np.zeros((2, 32), np.int64), NO_WALL_PARAMS
         self.prm = step_params(params, self.grid, nf, p.n_list, self.r_list)
         self._advance, self._density_rows, self._resort = compiled(d, wall.code)
         self.st = np.zeros(N_ST)
@@ -176,7 +177,7 @@ class Engine:
                 reason = self._advance(p.xt, p.ut, self.X2, self.U2, self.Xref, p.kind, p.number_density, p.pressure,
                                        self.pmin, self.ps, self.DU, self.moved, self.outflag, self.mlist, self.aff,
                                        self.alist, p.ids, self.nbr, self.cnt, self.stride, self.prm, self.st, self.si,
-                                       self.wf, self.wi, self._grid(), float(t_stop), int(left), float(dt),
+                                       self.wf, self.wi, self.wp, self._grid(), float(t_stop), int(left), float(dt),
                                        int(max_phases))
             finally:
                 numba.set_parallel_chunksize(previous)
@@ -212,5 +213,5 @@ class Engine:
         N = np.zeros(self.n)
         P = p.pressure.copy()
         self._density_rows(X, U, N, P, self.DU, self.moved, self.nbr, self.cnt, self.stride, rows, n_act, self.prm,
-                           self.wf, self.wi)
+                           self.wf, self.wi, self.wp)
         return N[: self.nf]

@@ -43,13 +43,13 @@ KW = dict(cache=True, fastmath=FASTMATH, error_model="numpy")
 
 # -- 1. predict ------------------------------------------------------------------------------------
 @njit(inline="always", **KW)
-def _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi):
+def _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi, wp):
     """u* = u + dt (nu lap u + g), x* = x + dt u* of fluid particle i (eq 10-11), then the wall
     model's constraint; returns the squared move of x* since the last list build (m^2)."""
     re = prm.re_laplacian
     a = i * stride
     s0, s1, s2 = laplacian_row(D, prm.laplacian_model, i, X, U, nbr, a, a + cnt[0, i], a + cnt[1, i], re, re * re)
-    w0, w1, w2 = wall_laplacian(W, D, i, X, U, wf, wi)
+    w0, w1, w2 = wall_laplacian(W, D, i, X, U, wf, wi, wp)
     coef = prm.laplacian_coef
     nu = prm.viscosity
     lap = ((s0 + w0) * coef, (s1 + w1) * coef, (s2 + w2) * coef)
@@ -58,7 +58,7 @@ def _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi)
         u = U[k, i] + dt * (nu * lap[k] + g[k])
         U2[k, i] = u
         X2[k, i] = X[k, i] + dt * u
-    wall_constrain(W, D, i, X2, U2, i, False, wf, wi)
+    wall_constrain(W, D, i, X2, U2, i, False, wf, wi, wp)
     disp = 0.0
     for k in range(D):
         dx = X2[k, i] - Xref[k, i]
@@ -67,17 +67,17 @@ def _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi)
 
 
 @njit(parallel=True, **KW)
-def predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi):
+def predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 1 over the active fluid ``i < n_act``; returns the largest squared move of x* (m^2)."""
     dmax = 0.0
     for i in prange(n_act):
-        dmax = max(dmax, _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi))
+        dmax = max(dmax, _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi, wp))
     return dmax
 
 
 # -- 2. density, pressure, collisions --------------------------------------------------------------
 @njit(inline="always", **KW)
-def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, collide):
+def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, wp, collide):
     """n_i (eq 5 plus the wall model's term), P_i = P(n_i); with ``collide`` the collision velocity
     change of i into ``DU`` (``moved[i]`` = 1 if it collides). Returns 1 if i collides."""
     re = prm.re_density
@@ -85,7 +85,7 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, 
     c2 = col * col
     a = i * stride
     s, close = density_row(D, i, X, nbr, a, a + cnt[2, i], re, re * re, c2)
-    n = s + wall_density(W, D, i, X, wf, wi)
+    n = s + wall_density(W, D, i, X, wf, wi, wp)
     N[i] = n
     P[i] = pressure_of(n, prm.pressure_model, prm)
     if not collide:
@@ -94,7 +94,7 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, 
     du0 = du1 = du2 = 0.0
     if close > 0 and prm.collision_model == COLLISION_FIXED:
         du0, du1, du2, hit = collision_row(D, i, X, U, nbr, a, a + cnt[0, i], a + cnt[2, i], c2, prm.restitution)
-    v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.restitution, wf, wi)
+    v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.restitution, wf, wi, wp)
     if whit:
         du0 += v0
         du1 += v1
@@ -109,27 +109,27 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, 
 
 
 @njit(parallel=True, **KW)
-def density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, wf, wi):
+def density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, wf, wi, wp):
     """Pass 2 at x*: n, P and the collision changes of every active fluid particle; returns the
     number of particles that collide."""
     hits = 0
     for i in prange(n_act):
-        hits += _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, True)
+        hits += _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, wp, True)
     return hits
 
 
 @njit(parallel=True, **KW)
-def density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi):
+def density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp):
     """n and P (no collision) of the particles ``rows[:n_rows]``."""
     for r in prange(n_rows):
-        _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, False)
+        _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, wp, False)
 
 
 @njit(**KW)
-def density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi):
+def density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp):
     """``density_rows`` without a parallel region (a handful of rows)."""
     for r in range(n_rows):
-        _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, False)
+        _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, wf, wi, wp, False)
 
 
 # -- 3. wall pressures, smoothing, neighbourhood minimum ---------------------------------------------
@@ -172,14 +172,14 @@ def pmin(D, X, P, Pmin, nbr, cnt, stride, n_act, prm):
 
 # -- 4. correct ------------------------------------------------------------------------------------
 @njit(inline="always", **KW)
-def _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi):
+def _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi, wp):
     """u^{k+1} = u** - dt/rho grad P, x^{k+1} = x** + dt (u^{k+1} - u**) of fluid particle i, then
     the wall model's constraint; returns (speed before the constraint, squared move since the
     last build, 1 if outside the domain)."""
     re = prm.re_gradient
     a = i * stride
     s0, s1, s2 = gradient_row(D, prm.gradient_model, i, X2, P, Pmin, nbr, a, a + cnt[1, i], re, re * re)
-    w0, w1, w2 = wall_gradient(W, D, i, X2, P, Pmin, prm.gradient_model, nbr, a + cnt[0, i], a + cnt[1, i], wf, wi)
+    w0, w1, w2 = wall_gradient(W, D, i, X2, P, Pmin, prm.gradient_model, nbr, a + cnt[0, i], a + cnt[1, i], wf, wi, wp)
     coef = prm.gradient_coef
     grad = ((s0 + w0) * coef, (s1 + w1) * coef, (s2 + w2) * coef)
     rho = prm.density
@@ -191,7 +191,7 @@ def _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, s
         X[k, i] = X2[k, i] + dt * du
         speed2 += u * u
     # the speed is the one before the wall constraint
-    wall_constrain(W, D, i, X, U, ids[i], True, wf, wi)
+    wall_constrain(W, D, i, X, U, ids[i], True, wf, wi, wp)
     lo = (prm.lo0, prm.lo1, prm.lo2)
     hi = (prm.hi0, prm.hi1, prm.hi2)
     disp = 0.0
@@ -207,7 +207,7 @@ def _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, s
 
 
 @njit(parallel=True, **KW)
-def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi):
+def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 4 at x**: returns (largest speed m/s, number of non-finite speeds, largest squared
     move m^2, number of particles outside the domain, flagged in ``outflag``)."""
     vmax = 0.0
@@ -215,7 +215,7 @@ def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n
     dmax = 0.0
     out = 0
     for i in prange(n_act):
-        v, d, o = _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi)
+        v, d, o = _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi, wp)
         vmax = max(vmax, v)
         bad += 0 if v == v else 1
         dmax = max(dmax, d)

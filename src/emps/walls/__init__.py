@@ -4,7 +4,8 @@ A wall model class has a ``name``, an integer ``code`` (unique), ``terms`` (its 
 in the step, a namespace of five compiled functions: ``emps.walls.hooks``), and builds from a case:
 ``build() -> (wall positions, dummy positions)``, ``total_layers`` (the domain bounds follow it),
 ``describe() -> dict``, the diagnostics ``wall_min`` / ``contacts`` (empty without terms), and,
-if its terms need data, ``engine_data(params, n_fluid) -> (wf, wi)``.
+if its terms need data, ``engine_data(params, n_fluid) -> (wf, wi, wp)`` (arrays, and a named tuple
+of its constants).
 
 Adding a wall model is one module with its class and one line here; the tests run over this
 registry.

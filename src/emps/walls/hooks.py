@@ -5,17 +5,17 @@ the wall by functions of the distance to it instead of particles (the one-layer 
 adds per-particle terms; each pass calls the hook after the sum over the neighbours of fluid
 particle ``i``:
 
-- ``wall_density(W, D, i, X, wf, wi)`` -> added to n_i (eq 5) at x* / x** (pass ``density``);
-- ``wall_laplacian(W, D, i, X, U, wf, wi)`` -> added to the *unscaled* Laplacian sum of i at x^k
+- ``wall_density(W, D, i, X, wf, wi, wp)`` -> added to n_i (eq 5) at x* / x** (pass ``density``);
+- ``wall_laplacian(W, D, i, X, U, wf, wi, wp)`` -> added to the *unscaled* Laplacian sum of i at x^k
   (pass ``predict``; the pass multiplies the sum by the Laplacian's coefficient afterwards);
-- ``wall_collision(W, D, i, X, U, dist, restitution, wf, wi)`` -> velocity change of i by the wall
+- ``wall_collision(W, D, i, X, U, dist, restitution, wf, wi, wp)`` -> velocity change of i by the wall
   at x* and a flag that is True when it is non-zero (the pass then moves i by dt times it,
   Jacobi-style, like the pair collisions);
-- ``wall_gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)`` -> added to the
+- ``wall_gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp)`` -> added to the
   *unscaled* pressure-gradient sum of i at x** (pass ``correct``; scaled by ``d / n0``); it gets
   i's list range of wall particles (``nbr[qa:qb]``), the neighbourhood minimum ``pmin`` and the
   gradient model;
-- ``wall_constrain(W, D, i, X, U, slot, record, wf, wi)`` -> a constraint on i's own position and
+- ``wall_constrain(W, D, i, X, U, slot, record, wf, wi, wp)`` -> a constraint on i's own position and
   velocity right after the position update of the predictor (x*, ``record`` False) and of the
   corrector (x^{k+1}, ``record`` True: diagnostics go to the slot ``slot``, the particle's
   original index). It writes only column ``i`` of ``X``, ``U`` and i's own diagnostics slot.
@@ -23,7 +23,8 @@ particle ``i``:
 ``W`` is the wall model's ``code`` (``WALL_TERMS``), a numba literal: the hook resolves at compile
 time to the model's own function (``terms`` of the model class, e.g. ``walls.one_layer.terms``),
 so a case compiles only the terms of its wall model. ``wf`` (float64, 2-D) and ``wi`` (int64,
-2-D) hold the model's data, built by its ``engine_data()`` and passed through unchanged. Vector
+2-D) hold the model's tables and geometry, ``wp`` its constants (a named tuple, read by name),
+built by its ``engine_data()`` and passed through unchanged. Vector
 terms return three components (the third is ignored in 2D). Apart from ``constrain`` the terms
 only read, and none depends on the particle order (the fluid is re-sorted at list rebuilds).
 
@@ -47,91 +48,91 @@ def _terms(W):
     return WALL_TERMS[W.literal_value]
 
 
-def wall_density(W, D, i, X, wf, wi):
+def wall_density(W, D, i, X, wf, wi, wp):
     """Number density of the wall that is not made of particles, at particle i (dimensionless)."""
     raise NotImplementedError("compiled code only")
 
 
-def wall_laplacian(W, D, i, X, U, wf, wi):
+def wall_laplacian(W, D, i, X, U, wf, wi, wp):
     """Unscaled Laplacian term of the wall at particle i (three components)."""
     raise NotImplementedError("compiled code only")
 
 
-def wall_gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+def wall_gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp):
     """Unscaled pressure-gradient term of the wall at particle i (three components)."""
     raise NotImplementedError("compiled code only")
 
 
-def wall_collision(W, D, i, X, U, dist, restitution, wf, wi):
+def wall_collision(W, D, i, X, U, dist, restitution, wf, wi, wp):
     """Velocity change of particle i by the wall (three components, flag)."""
     raise NotImplementedError("compiled code only")
 
 
-def wall_constrain(W, D, i, X, U, slot, record, wf, wi):
+def wall_constrain(W, D, i, X, U, slot, record, wf, wi, wp):
     """Constraint on particle i's own position and velocity."""
     raise NotImplementedError("compiled code only")
 
 
 @overload(wall_density, inline="always", prefer_literal=True)
-def _density(W, D, i, X, wf, wi):
+def _density(W, D, i, X, wf, wi, wp):
     """Typing of ``wall_density``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
     f = t.density
 
-    def impl(W, D, i, X, wf, wi):
-        return f(D, i, X, wf, wi)
+    def impl(W, D, i, X, wf, wi, wp):
+        return f(D, i, X, wf, wi, wp)
     return impl
 
 
 @overload(wall_laplacian, inline="always", prefer_literal=True)
-def _laplacian(W, D, i, X, U, wf, wi):
+def _laplacian(W, D, i, X, U, wf, wi, wp):
     """Typing of ``wall_laplacian``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
     f = t.laplacian
 
-    def impl(W, D, i, X, U, wf, wi):
-        return f(D, i, X, U, wf, wi)
+    def impl(W, D, i, X, U, wf, wi, wp):
+        return f(D, i, X, U, wf, wi, wp)
     return impl
 
 
 @overload(wall_gradient, inline="always", prefer_literal=True)
-def _gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+def _gradient(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp):
     """Typing of ``wall_gradient``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
     f = t.gradient
 
-    def impl(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
-        return f(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
+    def impl(W, D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp):
+        return f(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp)
     return impl
 
 
 @overload(wall_collision, inline="always", prefer_literal=True)
-def _collision(W, D, i, X, U, dist, restitution, wf, wi):
+def _collision(W, D, i, X, U, dist, restitution, wf, wi, wp):
     """Typing of ``wall_collision``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
     f = t.collision
 
-    def impl(W, D, i, X, U, dist, restitution, wf, wi):
-        return f(D, i, X, U, dist, restitution, wf, wi)
+    def impl(W, D, i, X, U, dist, restitution, wf, wi, wp):
+        return f(D, i, X, U, dist, restitution, wf, wi, wp)
     return impl
 
 
 @overload(wall_constrain, inline="always", prefer_literal=True)
-def _constrain(W, D, i, X, U, slot, record, wf, wi):
+def _constrain(W, D, i, X, U, slot, record, wf, wi, wp):
     """Typing of ``wall_constrain``: the terms of wall code W."""
     t = _terms(W)
     if t is None:
         return None
     f = t.constrain
 
-    def impl(W, D, i, X, U, slot, record, wf, wi):
-        f(D, i, X, U, slot, record, wf, wi)
+    def impl(W, D, i, X, U, slot, record, wf, wi, wp):
+        f(D, i, X, U, slot, record, wf, wi, wp)
     return impl

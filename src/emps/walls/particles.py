@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -36,34 +37,43 @@ def layers_needed(radius: float) -> int:
 
 # -- its terms: none, every layer is made of particles (emps.walls.hooks) ---------------------------
 @njit(inline="always", cache=True)
-def _no_density(D, i, X, wf, wi):
+def _no_density(D, i, X, wf, wi, wp):
     """No wall number density: the wall is all particles."""
     return 0.0
 
 
 @njit(inline="always", cache=True)
-def _no_laplacian(D, i, X, U, wf, wi):
+def _no_laplacian(D, i, X, U, wf, wi, wp):
     """No wall Laplacian term."""
     return 0.0, 0.0, 0.0
 
 
 @njit(inline="always", cache=True)
-def _no_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+def _no_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp):
     """No wall gradient term."""
     return 0.0, 0.0, 0.0
 
 
 @njit(inline="always", cache=True)
-def _no_collision(D, i, X, U, dist, restitution, wf, wi):
+def _no_collision(D, i, X, U, dist, restitution, wf, wi, wp):
     """No wall collision (the pair collisions see the wall particles)."""
     return 0.0, 0.0, 0.0, False
 
 
 @njit(inline="always", cache=True)
-def _no_constraint(D, i, X, U, slot, record, wf, wi):
+def _no_constraint(D, i, X, U, slot, record, wf, wi, wp):
     """No constraint on the particle's position."""
     pass
 
+
+class NoWallParams(NamedTuple):
+    """The (empty) constants record of a wall without terms (one unused field: numba's parallel
+    loops take no empty tuple)."""
+
+    unused: float
+
+
+NO_WALL_PARAMS = NoWallParams(0.0)
 
 NO_TERMS = SimpleNamespace(density=_no_density, laplacian=_no_laplacian, gradient=_no_gradient,
                            collision=_no_collision, constrain=_no_constraint)

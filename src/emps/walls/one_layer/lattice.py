@@ -91,11 +91,11 @@ def _fill_table(dim, n, y0, h, re_n, re_l, re_g, lap_model, mmax, table):
                         continue
                     r = math.sqrt(r2)
                     if r < re_n:
-                        acc[COMP_DENSITY] += weight(r, re_n)
+                        acc[COMP_DENSITY] += weight(1.0 / r, re_n)
                     if r < re_l:
                         acc[COMP_LAPLACIAN] += laplacian_weight(lap_model, r2, re_l)
                     if r < re_g:
-                        f = weight(r, re_g) / r2
+                        f = weight(1.0 / r, re_g) / r2
                         q = COMP_G + dim
                         for k in range(dim):
                             acc[COMP_G + k] += f * rel[k]

@@ -147,15 +147,16 @@ class OneLayerWall:
     code = 1
     terms = T
 
-    def engine_data(self, params, n_fluid: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(wf, wi)`` for the terms (layout: ``walls.one_layer.terms``). The diagnostics
-        ``wall_min`` and ``contacts`` of the model become views into them (by original particle
-        index), so that summaries and checkpoints read the values the terms write."""
-        wf, wi, self.wall_min, self.contacts = self.pack(self.wall_data(params), n_fluid)
-        return wf, wi
+    def engine_data(self, params, n_fluid: int):
+        """``(wf, wi, wp)`` for the terms (layout: ``walls.one_layer.terms``; ``wp`` their
+        ``OneLayerParams``). The diagnostics ``wall_min`` and ``contacts`` of the model become views
+        into ``wf`` / ``wi`` (by original particle index), so that summaries and checkpoints read the
+        values the terms write."""
+        wf, wi, wp, self.wall_min, self.contacts = self.pack(self.wall_data(params), n_fluid)
+        return wf, wi, wp
 
     def pack(self, t: WallData, n_fluid: int):
-        """``(wf, wi, wall_min view, contacts view)`` of the data ``t`` for ``n_fluid`` particles."""
+        """``(wf, wi, wp, wall_min view, contacts view)`` of the data ``t`` for ``n_fluid`` particles."""
         d = self.dim
         nf = n_fluid
         nc = t.table.shape[1]
@@ -163,9 +164,9 @@ class OneLayerWall:
         m = t.edges.shape[1]
         nt = len(t.poly_exp)
         rows = [len(t.table)]
-        for size in (nb, ne, ne * m, 1, -(-T.N_E // T.PER_ROW), -(-60 // T.PER_ROW), -(-nf // nc)):
+        for size in (nb, ne, ne * m, 1, -(-60 // T.PER_ROW), -(-nf // nc)):
             rows.append(rows[-1] + size)
-        r_box, r_plane, r_edge, r_tab, r_prm, r_poly, r_wmin, r_end = rows
+        r_box, r_plane, r_edge, r_tab, r_poly, r_wmin, r_end = rows
         wf = np.zeros((r_end, nc))
         wf[: len(t.table)] = t.table
         wf[r_box:r_box + nb, :d] = t.boxes[:, 0, :]
@@ -174,15 +175,8 @@ class OneLayerWall:
         wf[r_edge:r_edge + ne * m, : d + 1] = t.edges.reshape(ne * m, d + 1)
         wf[r_tab, : len(t.tab)] = t.tab
         prm = t.prm
-        e = np.zeros(T.N_E)
-        e[T.E_L0], e[T.E_INV_L0], e[T.E_LAPSCALE] = prm[P_L0], 1.0 / prm[P_L0], prm[P_LAPSCALE]
-        e[T.E_RHO], e[T.E_REG], e[T.E_FLOOR], e[T.E_DMIN] = prm[P_RHO], prm[P_REG], prm[P_FLOOR], prm[P_DMIN]
-        e[T.E_REST], e[T.E_BAND], e[T.E_POLY] = prm[P_REST], prm[P_BAND], prm[P_POLY]
-        g = np.asarray(self.case.fluid.gravity, dtype=np.float64)
-        e[T.E_G0:T.E_G0 + d] = g
-        e[T.E_REACH] = t.tab[4] * self.l0  # lattice.TAB_REMAX
-        for k, v in enumerate(e):  # T.PER_ROW entries per row
-            wf[r_prm + k // T.PER_ROW, k % T.PER_ROW] = v
+        g = [float(v) for v in self.case.fluid.gravity] + [0.0] * (3 - d)
+        reach = t.tab[4] * self.l0  # lattice.TAB_REMAX
         for k, v in enumerate(t.poly_coef.reshape(-1)[:60]):  # [3, 20] row by row
             wf[r_poly + k // T.PER_ROW, k % T.PER_ROW] = v
         wf[r_wmin:r_end] = np.inf
@@ -191,12 +185,12 @@ class OneLayerWall:
         h = wi[0]
         h[T.H_NB], h[T.H_NE], h[T.H_M], h[T.H_NT] = nb, ne, m, nt
         h[T.H_RBOX], h[T.H_RPLANE], h[T.H_REDGE], h[T.H_RTAB] = r_box, r_plane, r_edge, r_tab
-        h[T.H_RPRM], h[T.H_RPOLY], h[T.H_RWMIN], h[T.H_RCONT], h[T.H_NC] = r_prm, r_poly, r_wmin, n_rows, nc
+        h[T.H_RPOLY], h[T.H_RWMIN], h[T.H_RCONT], h[T.H_NC] = r_poly, r_wmin, n_rows, nc
         wi[1:1 + nb, 0] = t.dens_only
         wi[1:1 + ne, 1] = t.counts
         if nt:
             wi[1:1 + nt, 2:5] = t.poly_exp
-        mask, m_lo, m_h = self._near_wall_mask(t, e[T.E_REACH])
+        mask, m_lo, m_h = self._near_wall_mask(t, reach)
         r_mask = len(wi)
         wi = np.concatenate([wi, np.zeros((-(-mask.size // T.WI_W), T.WI_W), np.int64)])
         wi[r_mask:].reshape(-1)[: mask.size] = mask.reshape(-1)
@@ -205,10 +199,14 @@ class OneLayerWall:
         h[T.H_RMASK] = r_mask
         h[T.H_MD0:T.H_MD0 + d] = mask.shape
         h[T.H_MD0 + d:T.H_MD2 + 1] = 1
-        for k, v in ((T.E_MLO0, m_lo[0]), (T.E_MLO1, m_lo[1]), (T.E_MLO2, m_lo[2] if d > 2 else 0.0),
-                     (T.E_MINV, 1.0 / m_h)):
-            wf[r_prm + k // T.PER_ROW, k % T.PER_ROW] = v
-        return wf, wi, wf[r_wmin:r_end].reshape(-1)[:nf], contacts
+        wp = T.OneLayerParams(
+            l0=float(prm[P_L0]), inv_l0=float(1.0 / prm[P_L0]), lap_scale=float(prm[P_LAPSCALE]),
+            density=float(prm[P_RHO]), re_gradient=float(prm[P_REG]), floor=float(prm[P_FLOOR]),
+            min_distance=float(prm[P_DMIN]), restitution=float(prm[P_REST]), band=float(prm[P_BAND]),
+            polynomial=float(prm[P_POLY]), g0=g[0], g1=g[1], g2=g[2], reach=float(reach),
+            mask_lo0=float(m_lo[0]), mask_lo1=float(m_lo[1]), mask_lo2=float(m_lo[2] if d > 2 else 0.0),
+            mask_inv=float(1.0 / m_h))
+        return wf, wi, wp, wf[r_wmin:r_end].reshape(-1)[:nf], contacts
 
     def _near_wall_mask(self, t, reach):
         """The engine's near-wall mask (``walls.terms``, ``MASK_*``): a grid of cells of l0 (2D) or

@@ -24,7 +24,7 @@ inlining their inner loops into a ``prange`` body with a reduction trips a numba
 
 Layout of ``wf`` ``[rows, n_comp]``: rows ``0..T-1`` the orthant table itself, then one row per
 virtual box (lower then upper cell faces), one per element plane (n, o), one per element edge
-(e, c; ``M`` rows per element), the table geometry ``tab``, the parameters ``E_*`` (4 per row),
+(e, c; ``M`` rows per element), the table geometry ``tab``,
 the polynomial coefficients (4 per row) and the closest-approach diagnostic (``n_comp`` per row,
 by original particle index). ``wi``: row 0 the header ``H_*``; rows 1.. column 0 the density-only
 flags of the boxes, column 1 the edge counts of the elements, columns 2-4 the polynomial
@@ -38,17 +38,39 @@ import math
 
 from numba import njit
 
+from typing import NamedTuple
+
 from emps.physics.kernel import weight
 from emps.physics.pairs import carried_sums
 
+
+class OneLayerParams(NamedTuple):
+    """The one-layer wall's constants in the step, read by name (``wp``); its tables and geometry,
+    variable-length data, are in the packed ``wf`` / ``wi``."""
+
+    l0: float  #: m, particle spacing
+    inv_l0: float  #: 1/m
+    lap_scale: float  #: factor of the tabulated Laplacian weight (1, or 1/l0^2 for eq 17)
+    density: float  #: kg/m^3
+    re_gradient: float  #: m
+    floor: float  #: m, distance floor of the carried pressures (0.5 l0)
+    min_distance: float  #: m, d_min of f_imp
+    restitution: float  #: of f_imp
+    band: float  #: in l0, walls within this distance enter the polynomial density
+    polynomial: float  #: 1 if the density uses the report's polynomials, 0 for the exact table
+    g0: float  #: m/s^2, gravity by component
+    g1: float
+    g2: float
+    reach: float  #: m, the tables' reach (re_max)
+    mask_lo0: float  #: m, lower corner of the near-wall mask
+    mask_lo1: float
+    mask_lo2: float
+    mask_inv: float  #: 1/m, inverse cell size of the mask
+
 # wi header (row 0)
-(H_NB, H_NE, H_M, H_NT, H_RBOX, H_RPLANE, H_REDGE, H_RTAB, H_RPRM, H_RPOLY, H_RWMIN, H_RCONT, H_NC, H_RMASK, H_MD0, H_MD1,
- H_MD2) = range(17)
+(H_NB, H_NE, H_M, H_NT, H_RBOX, H_RPLANE, H_REDGE, H_RTAB, H_RPOLY, H_RWMIN, H_RCONT, H_NC, H_RMASK, H_MD0, H_MD1,
+ H_MD2) = range(16)
 WI_W = 32  #: width of wi (header entries, and counts per row of the contacts block)
-# parameters (wf rows from H_RPRM, 4 per row: entry k at [H_RPRM + k // 4, k % 4])
-(E_L0, E_INV_L0, E_LAPSCALE, E_RHO, E_REG, E_FLOOR, E_DMIN, E_REST, E_BAND, E_POLY, E_G0, E_G1, E_G2,
- E_REACH, E_MLO0, E_MLO1, E_MLO2, E_MINV) = range(18)
-N_E = 18
 # bits of the near-wall mask (a coarse grid over the walls, built by the wall model at set-up)
 MASK_ANY_BOX, MASK_PRESSURE_BOX, MASK_ELEMENT = 1, 2, 4
 PER_ROW = 4
@@ -61,12 +83,6 @@ KW = dict(cache=True, error_model="numpy", fastmath={"reassoc", "nsz", "contract
 
 
 # -- accessors -----------------------------------------------------------------------------------
-@njit(inline="always", **KW)
-def _prm(wf, wi, k):
-    """Parameter ``E_*`` number k of the packed data."""
-    return wf[wi[0, H_RPRM] + k // PER_ROW, k % PER_ROW]
-
-
 @njit(inline="always", **KW)
 def _axis(yk, y0, y_per, npl, n):
     """Node index and fraction along one table axis ; -1 out of reach."""
@@ -107,13 +123,13 @@ def _box_near(D, wf, r, x0, x1, x2, reach):
 
 
 @njit(inline="always", **KW)
-def _orthant_cell(D, wf, wi, r, s, x0, x1, x2):
+def _orthant_cell(D, wf, wi, wp, r, s, x0, x1, x2):
     """Table cell of orthant s (bit k: upper face along axis k) of the box in wf row r:
     (valid, node, f0, f1, f2, sign)."""
     rt = wi[0, H_RTAB]
     y0, y_per, npl = wf[rt, T_Y0], wf[rt, T_YPER], wf[rt, T_NPL]
     n = int(wf[rt, T_N])
-    inv_l0 = _prm(wf, wi, E_INV_L0)
+    inv_l0 = wp.inv_l0
     i0, f0 = _axis((x0 - wf[r, (s & 1) * D]) * inv_l0, y0, y_per, npl, n)
     i1, f1 = _axis((x1 - wf[r, ((s >> 1) & 1) * D + 1]) * inv_l0, y0, y_per, npl, n)
     i2, f2 = 0, 0.0
@@ -127,10 +143,10 @@ def _orthant_cell(D, wf, wi, r, s, x0, x1, x2):
 
 
 @njit(inline="always", **KW)
-def _table_geometry(wf, wi):
+def _table_geometry(wf, wi, wp):
     """(y0, y_per, nodes per l0, nodes per axis, 1/l0) of the orthant table."""
     rt = wi[0, H_RTAB]
-    return wf[rt, T_Y0], wf[rt, T_YPER], wf[rt, T_NPL], int(wf[rt, T_N]), _prm(wf, wi, E_INV_L0)
+    return wf[rt, T_Y0], wf[rt, T_YPER], wf[rt, T_NPL], int(wf[rt, T_N]), wp.inv_l0
 
 
 @njit(inline="always", **KW)
@@ -195,11 +211,11 @@ def _element_distance(D, wf, wi, e, x0, x1, x2):
 
 # -- one-layer wall ------------------------------------------------------------------------------
 @njit(**KW)
-def _poly_density(D, wf, wi, x0, x1, x2):
+def _poly_density(D, wf, wi, wp, x0, x1, x2):
     """Eq 19 / 21 (three walls in 3D): the fitted cubic of the sorted distances (in l0) to the
     walls within the band; 0 away from walls, never negative ."""
-    l0 = _prm(wf, wi, E_L0)
-    band = _prm(wf, wi, E_BAND)
+    l0 = wp.l0
+    band = wp.band
     s0 = s1 = s2 = math.inf
     k = 0
     for e in range(wi[0, H_NE]):
@@ -236,22 +252,22 @@ def _poly_density(D, wf, wi, x0, x1, x2):
 
 
 @njit(**KW)
-def _ol_density(D, i, X, wf, wi):
+def _ol_density(D, i, X, wf, wi, wp):
     """Z_n(x_i): the removed layers' number density (eq 19-21), exact table or polynomial."""
     x0, x1, x2 = _coords(D, i, X)
-    if _prm(wf, wi, E_POLY) != 0.0:
-        return _poly_density(D, wf, wi, x0, x1, x2)
-    return _table_sum(D, wf, wi, x0, x1, x2, C_DENS, False)
+    if wp.polynomial != 0.0:
+        return _poly_density(D, wf, wi, wp, x0, x1, x2)
+    return _table_sum(D, wf, wi, wp, x0, x1, x2, C_DENS, False)
 
 
 @njit(inline="always", **KW)
-def _table_sum(D, wf, wi, x0, x1, x2, comp, skip_density_only):
+def _table_sum(D, wf, wi, wp, x0, x1, x2, comp, skip_density_only):
     """Sum over the boxes within reach and their 2^D orthants of the table component ``comp`` at
     (x0, x1, x2); ``skip_density_only`` skips the boxes flagged density-only (column 0 of their
     rows in ``wi``)."""
-    reach = _prm(wf, wi, E_REACH)
+    reach = wp.reach
     rb = wi[0, H_RBOX]
-    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
+    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi, wp)
     z = 0.0
     for b in range(wi[0, H_NB]):
         if (skip_density_only and wi[1 + b, 0] != 0) or not _box_near(D, wf, rb + b, x0, x1, x2, reach):
@@ -265,10 +281,10 @@ def _table_sum(D, wf, wi, x0, x1, x2, comp, skip_density_only):
 
 
 @njit(**KW)
-def _ol_laplacian(D, i, X, U, wf, wi):
+def _ol_laplacian(D, i, X, U, wf, wi, wp):
     """Eq 26 with a wall at rest: (0 - u_i) Z_l(x_i), unscaled."""
     x0, x1, x2 = _coords(D, i, X)
-    z = _table_sum(D, wf, wi, x0, x1, x2, C_LAP, True) * _prm(wf, wi, E_LAPSCALE)
+    z = _table_sum(D, wf, wi, wp, x0, x1, x2, C_LAP, True) * wp.lap_scale
     return -z * U[0, i], -z * U[1, i], (-z * U[2, i] if D > 2 else 0.0)
 
 
@@ -284,14 +300,14 @@ def _box_range(wf, r, D, k, xk, reach, l0):
 
 
 @njit(**KW)
-def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp):
     """Eq 27-29: the pressure points of the removed layers, unscaled (the engine multiplies by
     d/n0): ``(a_i + P~_i) G + rho M g`` in closed form, or the explicit sum with each point's
     pressure clipped at 0 where the lowest point within reach would be negative."""
     x0, x1, x2 = _coords(D, i, X)
-    reach = _prm(wf, wi, E_REACH)
+    reach = wp.reach
     rb = wi[0, H_RBOX]
-    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi)
+    y0, y_per, npl, n, inv_l0 = _table_geometry(wf, wi, wp)
     nb = wi[0, H_NB]
     any_box = False
     G0 = G1 = G2 = 0.0
@@ -320,12 +336,12 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
                     M22 += sign * _tval(D, wf, base, n, f0, f1, f2, C_G + 8)
     r0 = r1 = r2_ = 0.0
     if any_box:
-        l0 = _prm(wf, wi, E_L0)
-        rho = _prm(wf, wi, E_RHO)
-        re = _prm(wf, wi, E_REG)
+        l0 = wp.l0
+        rho = wp.density
+        re = wp.re_gradient
         re2 = re * re
-        floor = _prm(wf, wi, E_FLOOR)
-        g0, g1, g2 = _prm(wf, wi, E_G0), _prm(wf, wi, E_G1), _prm(wf, wi, E_G2)
+        floor = wp.floor
+        g0, g1, g2 = wp.g0, wp.g1, wp.g2
         # P~_i: the first-layer wall particles' pressures carried hydrostatically to x_i
         sw, sp = carried_sums(D, i, X, P, nbr, qa, qb, re, re2, rho, g0, g1, g2, floor)
         p_wall = sp / sw if sw > 0.0 else P[i]
@@ -388,7 +404,7 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
                             h = g0 * e0 + g1 * e1 + g2 * e2
                             if rr < re2 and rr > 0.0:
                                 pv = max(p_wall + rho * h, 0.0)
-                                f = (a + pv) * weight(math.sqrt(rr), re) / rr
+                                f = (a + pv) * weight(math.sqrt(1.0 / rr), re) / rr
                                 r0 += f * e0
                                 r1 += f * e1
                                 r2_ += f * e2
@@ -396,14 +412,14 @@ def _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
 
 
 @njit(**KW)
-def _ol_constrain(D, i, X, U, slot, record, wf, wi):
+def _ol_constrain(D, i, X, U, slot, record, wf, wi, wp):
     """``f_imp`` : a particle facing a wall element closer
     than d_min goes back to d_min and reverses (1 + e) of its velocity towards the wall; with
     ``record`` the closest approach before the correction and the activations are kept."""
     x0, x1, x2 = _coords(D, i, X)
-    dmin = _prm(wf, wi, E_DMIN)
-    band = _prm(wf, wi, E_L0)
-    rest = _prm(wf, wi, E_REST)
+    dmin = wp.min_distance
+    band = wp.l0
+    rest = wp.restitution
     rpl = wi[0, H_RPLANE]
     closest = math.inf
     hits = 0
@@ -451,13 +467,13 @@ def _ol_constrain(D, i, X, U, slot, record, wf, wi):
 
 # -- quick tests, inlined: most particles are out of reach of every wall ---------------------------
 @njit(inline="always", **KW)
-def _mask(D, i, X, wf, wi):
+def _mask(D, i, X, wf, wi, wp):
     """Bits ``MASK_*`` of the near-wall mask cell of particle i: a conservative superset of where
     each exact test below can succeed (0 outside the mask's grid, and for a non-finite position)."""
-    inv = _prm(wf, wi, E_MINV)
-    x0 = (X[0, i] - _prm(wf, wi, E_MLO0)) * inv
-    x1 = (X[1, i] - _prm(wf, wi, E_MLO1)) * inv
-    x2 = (X[2, i] - _prm(wf, wi, E_MLO2)) * inv if D > 2 else 0.0
+    inv = wp.mask_inv
+    x0 = (X[0, i] - wp.mask_lo0) * inv
+    x1 = (X[1, i] - wp.mask_lo1) * inv
+    x2 = (X[2, i] - wp.mask_lo2) * inv if D > 2 else 0.0
     d0, d1, d2 = wi[0, H_MD0], wi[0, H_MD1], wi[0, H_MD2]
     inside = (x0 >= 0.0) & (x0 < d0) & (x1 >= 0.0) & (x1 < d1)
     if D > 2:
@@ -472,11 +488,11 @@ def _mask(D, i, X, wf, wi):
 
 
 @njit(inline="always", **KW)
-def _near_any_box(D, i, X, wf, wi, density):
+def _near_any_box(D, i, X, wf, wi, wp, density):
     """Is particle i within the table reach (cube) of a virtual box (``density``: any box, else
     the pressure-carrying ones)? The exact test that ``_mask`` stands in for (tests)."""
     x0, x1, x2 = _coords(D, i, X)
-    reach = _prm(wf, wi, E_REACH)
+    reach = wp.reach
     rb = wi[0, H_RBOX]
     near = False
     for b in range(wi[0, H_NB]):
@@ -487,49 +503,49 @@ def _near_any_box(D, i, X, wf, wi, density):
 
 # -- the terms (emps.walls.hooks) ----------------------------------------------------------------
 @njit(inline="always", **KW)
-def density(D, i, X, wf, wi):
+def density(D, i, X, wf, wi, wp):
     """Z_n(x_i), the removed layers' number density (eq 19-21), where the mask allows it."""
     v = 0.0
-    if _prm(wf, wi, E_POLY) != 0.0 or (_mask(D, i, X, wf, wi) & MASK_ANY_BOX):
-        v = _ol_density(D, i, X, wf, wi)
+    if wp.polynomial != 0.0 or (_mask(D, i, X, wf, wi, wp) & MASK_ANY_BOX):
+        v = _ol_density(D, i, X, wf, wi, wp)
     return v
 
 
 @njit(inline="always", **KW)
-def laplacian(D, i, X, U, wf, wi):
+def laplacian(D, i, X, U, wf, wi, wp):
     """Eq 26 with a wall at rest, unscaled, where the mask allows it."""
     v0 = v1 = v2 = 0.0
-    if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
-        v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi)
+    if _mask(D, i, X, wf, wi, wp) & MASK_PRESSURE_BOX:
+        v0, v1, v2 = _ol_laplacian(D, i, X, U, wf, wi, wp)
     return v0, v1, v2
 
 
 @njit(inline="always", **KW)
-def gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi):
+def gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp):
     """Eq 27-29, unscaled, where the mask allows it."""
     v0 = v1 = v2 = 0.0
-    if _mask(D, i, X, wf, wi) & MASK_PRESSURE_BOX:
-        v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi)
+    if _mask(D, i, X, wf, wi, wp) & MASK_PRESSURE_BOX:
+        v0, v1, v2 = _ol_gradient(D, i, X, P, pmin, grad_model, nbr, qa, qb, wf, wi, wp)
     return v0, v1, v2
 
 
 @njit(inline="always", **KW)
-def collision(D, i, X, U, dist, restitution, wf, wi):
+def collision(D, i, X, U, dist, restitution, wf, wi, wp):
     """None: the one-layer wall keeps particles off by ``constrain`` (``f_imp``)."""
     return 0.0, 0.0, 0.0, False
 
 
 @njit(inline="always", **KW)
-def constrain(D, i, X, U, slot, record, wf, wi):
+def constrain(D, i, X, U, slot, record, wf, wi, wp):
     """``f_imp`` where the mask allows it."""
-    if _mask(D, i, X, wf, wi) & MASK_ELEMENT:
-        _ol_constrain(D, i, X, U, slot, record, wf, wi)
+    if _mask(D, i, X, wf, wi, wp) & MASK_ELEMENT:
+        _ol_constrain(D, i, X, U, slot, record, wf, wi, wp)
 
 
 @njit(**KW)
-def sample_density(X, wf, wi, out):
+def sample_density(X, wf, wi, wp, out):
     """``out[i]`` = Z_n at the points ``X`` ``[d, m]`` (m) from the data's table or polynomial
     (``emps wallfit``; not a pass of the step)."""
     D = X.shape[0]
     for i in range(X.shape[1]):
-        out[i] = _ol_density(D, i, X, wf, wi)
+        out[i] = _ol_density(D, i, X, wf, wi, wp)

@@ -151,9 +151,9 @@ def exact_density(model, x: np.ndarray) -> np.ndarray:
     """Z_n of the exact table at points ``x`` ``[m, d]`` (the one-layer wall's compiled terms)."""
     from emps.walls.one_layer.terms import sample_density
 
-    wf, wi, _, _ = model.pack(model.wall_data(None, exact=True), 0)
+    wf, wi, wp, _, _ = model.pack(model.wall_data(None, exact=True), 0)
     out = np.zeros(len(x))
-    sample_density(np.ascontiguousarray(np.asarray(x, dtype=np.float64).T), wf, wi, out)
+    sample_density(np.ascontiguousarray(np.asarray(x, dtype=np.float64).T), wf, wi, wp, out)
     return out
 
 
