@@ -44,16 +44,6 @@ from emps.stepper.driver import S_DTMAX
 
 
 
-def _cache_is_cold(advance) -> bool:
-    """True when numba's disk cache holds no compiled driver ``advance`` of this kind yet (then
-    compiling will take a while: say so at once); False when it may (or when numba's cache layout
-    is unknown)."""
-    try:
-        return not Path(advance._cache._cache_file._index_path).exists()
-    except AttributeError:
-        return False
-
-
 @contextlib.contextmanager
 def interruptible():
     """Ctrl-C stops what runs inside at once, as a KeyboardInterrupt, even where numba's compiler
@@ -99,11 +89,11 @@ def announce_compile(case, progress: bool = True) -> None:
     a cold cache (the run loop then does not say it again)."""
     if not progress:
         return
-    from emps.stepper.engine import compiled
+    from emps.stepper.engine import cache_is_cold
     from emps.walls import WALL_MODELS
 
     kind = (case.case.dim, case.wall.model)
-    if kind not in _ANNOUNCED and _cache_is_cold(compiled(case.case.dim, WALL_MODELS[case.wall.model].code)[0]):
+    if kind not in _ANNOUNCED and cache_is_cold(case.case.dim, WALL_MODELS[case.wall.model].code):
         _ANNOUNCED[kind] = time.perf_counter()
         _compile_note(case)
 
@@ -173,7 +163,7 @@ class RunLoop:
             said.append(t0)
             _compile_note(sim.case)
 
-        timer = threading.Timer(0.0 if _cache_is_cold(sim.engine._advance) else 1.0, note)
+        timer = threading.Timer(0.0 if sim.engine.cache_is_cold() else 1.0, note)
         if self.progress and not said:
             timer.daemon = True
             timer.start()

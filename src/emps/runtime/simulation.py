@@ -127,12 +127,25 @@ class Simulation:
                               f"{self.case.stability.max_out_fraction:.0%}); last: {self._describe_particle(int(gone[-1]), 'left the domain')}")
 
     def compile(self) -> float:
-        """Compile (or load from cache) every kernel of this case on a throw-away copy; returns seconds."""
+        """Compile (or load from cache) every kernel of this case on a throw-away copy; returns seconds.
+
+        On a cold cache the passes compile in a second process meanwhile (``stepper.warmup``)."""
+        from emps.stepper.warmup import passes_in_background
+
         t0 = time.perf_counter()
-        self.probes.sample(self.particles)  # (read-only: the probes' compiled sums and cluster search)
-        scratch = Simulation(self.case)
-        scratch.advance_engine(math.inf, max_steps=2, dt=1e-9, raise_unstable=False)
-        scratch._initial_density()
+        helper = passes_in_background(self.case) if self.engine.cache_is_cold() else None
+        try:
+            self.probes.sample(self.particles)  # (read-only: the probes' compiled sums and cluster search)
+            scratch = Simulation(self.case)
+            scratch.engine.rebuild()  # the list build, while the passes compile in the helper
+            if helper is not None:
+                helper.wait()
+            scratch.advance_engine(math.inf, max_steps=2, dt=1e-9, raise_unstable=False)
+            scratch._initial_density()
+        finally:
+            if helper is not None and helper.poll() is None:  # interrupted: the helper goes too
+                helper.kill()
+                helper.wait()
         return time.perf_counter() - t0
 
     def check(self) -> None:

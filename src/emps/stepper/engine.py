@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -55,6 +56,16 @@ def compiled(D: int, W: int):
                              grid, early)
 
     return advance, density_rows, resort
+
+
+def cache_is_cold(D: int, W: int) -> bool:
+    """True when numba's disk cache holds no compiled driver for dimension ``D`` and wall code ``W``
+    yet, so that the first run of that kind will compile (say so at once); False when it may (or
+    when numba's cache layout is unknown)."""
+    try:
+        return not Path(compiled(D, W)[0]._cache._cache_file._index_path).exists()
+    except AttributeError:
+        return False
 
 
 class Engine:
@@ -113,6 +124,10 @@ class Engine:
         self.si = np.zeros(N_SI, np.int64)
         self.reset_clock()
         self.lists_valid = False
+
+    def cache_is_cold(self) -> bool:
+        """``cache_is_cold`` for this run's kind."""
+        return cache_is_cold(self.d, self.wall.code)
 
     def reset_clock(self) -> None:
         self.st[:] = 0.0

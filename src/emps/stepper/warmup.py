@@ -1,0 +1,114 @@
+"""The first compile of a case on two cores: its passes compiled in a second process.
+
+numba compiles one function at a time. When the disk cache holds nothing for a case's kind
+(dimension, wall model), ``passes_in_background`` starts ``python -m emps.stepper.warmup``, which
+compiles the step's passes (``emps.stepper.passes``) for that kind into numba's cache while the
+first process compiles the list build and the probes; the driver then finds the passes in the
+cache. The second process works on a coarse copy of the case (the compiled code depends on the
+types of the arrays, not on their sizes) and runs no step (every pass is called on no particle).
+Anything that goes wrong there only costs the time it saved: the first process compiles what is
+missing itself.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+from numba import njit
+
+from emps.stepper import passes
+
+
+def passes_in_background(case) -> subprocess.Popen | None:
+    """Start compiling the passes of ``case`` in a second process (None on a single CPU)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    if cpus < 2:
+        return None
+    from emps.case.schema import resolved
+
+    data = resolved(case)
+    tank = min(data["geometry"]["tank"])
+    data["resolution"]["l0"] = max(data["resolution"]["l0"], tank / 8.0)  # a few hundred particles
+    proc = subprocess.Popen([sys.executable, "-m", "emps.stepper.warmup"], stdin=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True)
+    try:
+        proc.stdin.write(json.dumps(data))
+        proc.stdin.close()
+    except OSError:
+        pass
+    return proc
+
+
+def _callers(D: int, W: int):
+    """Each pass with D and W as constants (numba literals), as the driver calls it."""
+
+    @njit
+    def predict(X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+        return passes.predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp)
+
+    @njit
+    def density(X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, wf, wi, wp):
+        return passes.density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, wf, wi, wp)
+
+    @njit
+    def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp):
+        passes.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp)
+        passes.density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp)
+
+    @njit
+    def pressures(X, P, PS, Pmin, nbr, cnt, stride, n_act, prm):
+        passes.walls(D, X, P, nbr, cnt, stride, prm)
+        passes.smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm)
+        passes.pmin(D, X, P, Pmin, nbr, cnt, stride, n_act, prm)
+
+    @njit
+    def correct(X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+        return passes.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt,
+                              wf, wi, wp)
+
+    return predict, density, density_rows, pressures, correct
+
+
+def compile_passes(case) -> None:
+    """Compile (into numba's cache) every pass of the case's kind, on no particle."""
+    from emps.case.params import RunParameters
+    from emps.geometry.fluid import fluid_particles
+    from emps.particles import Particles
+    from emps.stepper.engine import Engine
+    from emps.walls import WALL_MODELS
+
+    wall = WALL_MODELS[case.wall.model](case)
+    p = Particles.from_blocks(fluid_particles(case), *wall.build())
+    params = RunParameters.from_case(case, wall.total_layers)
+    e = Engine(p, params, wall)
+    predict, density, density_rows, pressures, correct = _callers(e.d, wall.code)
+    none = np.int64(0)  # the passes run over no particle: only their compilation is wanted
+    n_list = e.prm._replace(n_fluid=0, n_list=0)
+    dt = 0.0
+    predict(p.xt, p.ut, e.X2, e.U2, e.Xref, e.nbr, e.cnt, e.stride, none, e.prm, dt, e.wf, e.wi, e.wp)
+    density(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, none, e.prm, e.wf,
+            e.wi, e.wp)
+    density_rows(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, e.alist, none,
+                 e.prm, e.wf, e.wi, e.wp)
+    pressures(e.X2, p.pressure, e.ps, e.pmin, e.nbr, e.cnt, e.stride, none, n_list)
+    correct(e.X2, e.U2, p.xt, p.ut, e.Xref, e.outflag, p.ids, p.pressure, e.pmin, e.nbr, e.cnt, e.stride, none,
+            e.prm, dt, e.wf, e.wi, e.wp)
+
+
+def main() -> int:
+    """``python -m emps.stepper.warmup`` with the resolved case as JSON on stdin."""
+    from emps.case.schema import load_case
+
+    compile_passes(load_case(json.loads(sys.stdin.read())))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
