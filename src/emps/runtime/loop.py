@@ -79,8 +79,8 @@ _ANNOUNCED: dict[tuple[int, str], float] = {}
 
 
 def _compile_note(case) -> None:
-    print(f"compiling the {case.case.dim}D kernels for the {case.wall.model} wall (once: about a minute on 2 cores; "
-          "cached for later runs) ...", file=sys.stderr, flush=True)
+    print(f"compiling the {case.case.dim}D kernels for the {case.wall.model} wall (once: about half a minute on "
+          "2 cores; cached for later runs) ...", file=sys.stderr, flush=True)
 
 
 def announce_compile(case, progress: bool = True) -> None:
