@@ -120,7 +120,7 @@ def _pressure_probes(xt, kind, pressure, order, points, normals, use_normal, rad
                 h += dx * g[a]
             if not r2 < r2max or (use_normal[q] and not side > 0.0):  # (NaN positions fail too)
                 continue
-            w = weight(min(math.sqrt(1.0 / r2), 1.0 / floor), radius)  # distance floored at floor
+            w = weight(1.0 / max(math.sqrt(r2), floor), radius)  # distance floored at floor
             sw[q] += w
             sp[q] += w * (pressure[j] - rho * h)
     out = np.zeros(m)

@@ -42,7 +42,6 @@ def carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
     rho in kg/m^3, g in m/s^2; the second sum in Pa."""
     x0, x1 = X[0, i], X[1, i]
     x2 = X[2, i] if D > 2 else 0.0
-    inv_floor = 1.0 / floor
     sw = 0.0
     sp = 0.0
     for q in range(a, b):
@@ -51,7 +50,7 @@ def carried_sums(D, i, X, P, nbr, a, b, re, re2, rho, g0, g1, g2, floor):
         h = g0 * d0 + g1 * d1
         if D > 2:
             h += g2 * d2
-        w = weight(min(math.sqrt(1.0 / r2), inv_floor), re)  # distance floored: 1/max(r, floor)
+        w = weight(1.0 / max(math.sqrt(r2), floor), re)  # the distance floored (never 1/0)
         w = w if r2 < re2 else 0.0
         sw += w
         sp += w * (P[j] - rho * h)
