@@ -323,3 +323,24 @@ def test_resumed_run_sums_the_loop_time_of_its_segments(tmp_path):
     again = emps.resume(tmp_path / "one")
     assert again.summary["steps"] == one.summary["steps"]
     assert again.summary["wall_time_s"] >= stored > 0
+
+
+def test_a_checkpoint_of_an_older_emps_without_the_newer_keys_resumes(reference, tmp_path):
+    """A checkpoint written before keys were added to the schema (here collision.model and
+    output.animation, added in this version) resumes: the missing keys take their defaults, which
+    do not change the run, instead of counting as changed keys (exit 2)."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(reference.out, run)
+    for f in checkpoint.checkpoint_files(run):
+        with np.load(f, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays["meta"]))
+        del meta["parameters"]["collision"]["model"], meta["parameters"]["output"]["animation"]
+        arrays["meta"] = np.array(json.dumps(meta))
+        with open(f, "wb") as fh:
+            np.savez(fh, **arrays)
+    r = emps.resume(run, overrides={"time.end": 0.12})
+    assert r.status == "completed" and r.summary["resumed_at_steps"] == [reference.summary["steps"]]
+    assert r.summary["t_end"] == pytest.approx(0.12)

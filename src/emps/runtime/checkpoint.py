@@ -255,9 +255,12 @@ def resume_case(ck: Checkpoint, case=None, overrides=None) -> Case:
 
 
 def resume_case_of(params: dict, case=None, overrides=None) -> Case:
-    """``resume_case`` for the resolved case ``params`` of a run (its checkpoint's or summary's)."""
+    """``resume_case`` for the resolved case ``params`` of a run (its checkpoint's or summary's).
+    ``params`` are read with this version's schema, so that keys added since the run was started
+    take their defaults (which do not change a run) instead of counting as changed."""
+    old = load_case(params)
     new = load_case(case if case is not None else params, overrides)
-    a, b = _flat(params), _flat(resolved(new))
+    a, b = _flat(resolved(old)), _flat(resolved(new))
     for key in sorted(set(a) | set(b)):
         if a.get(key) != b.get(key) and not any(key == k or key.startswith(k + ".") for k in RESUME_MAY_CHANGE):
             raise CaseError(f"key '{key}': differs from the run being resumed ({a.get(key)!r} there, "
