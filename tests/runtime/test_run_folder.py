@@ -192,13 +192,8 @@ def test_dt_min_leaves_out_the_steps_shortened_to_land_on_an_output_time(tmp_pat
     assert 20 / 22 < r.summary["dt_min_s"] / r.summary["dt_max_s"] <= 1
 
 
-def _animation_key() -> bool:
-    return "animation" in type(emps.load_case("dambreak").output).model_fields
-
-
 def test_emps_animate_makes_a_file_from_the_vtu_frames(tmp_path, capsys):
-    pytest.importorskip("emps.outputs.animation", reason="emps.outputs.animation (helper-5's module) is not there yet")
-    over = ["--set", "output.vtu_interval=0.01"] + (["--set", "output.animation=false"] if _animation_key() else [])
+    over = ["--set", "output.vtu_interval=0.01", "--set", "output.animation=false"]
     assert main(["run", "dambreak", "--quiet", "--out", str(tmp_path), *QUICK, *over]) == 0
     assert not list(tmp_path.glob("animation.*"))
     assert main(["animate", str(tmp_path), "--out", str(tmp_path / "a.gif")]) == 0
@@ -207,9 +202,8 @@ def test_emps_animate_makes_a_file_from_the_vtu_frames(tmp_path, capsys):
 
 
 def test_a_run_makes_its_animation_and_a_failure_is_a_note(tmp_path, monkeypatch):
-    if not _animation_key():
-        pytest.skip("the case key output.animation is not in case/schema.py yet (helper-5)")
-    anim = pytest.importorskip("emps.outputs.animation", reason="emps.outputs.animation is not there yet")
+    from emps.outputs import animation as anim
+
     over = {"resolution.l0": 0.024, "time.end": 0.02, "output.vtu_interval": 0.01, "output.snapshots": False,
             "output.animation": True}
     r = emps.run("dambreak", out=tmp_path / "a", overrides=over)
