@@ -49,7 +49,7 @@ def main(argv=None):
     numba.set_num_threads(a.threads)
     from emps import Simulation, load_case
     from emps.stepper import driver as R
-    from emps.stepper import passes as S
+    from emps.stepper.warmup import literal_passes
 
     r = a.radius
     case = load_case("dambreak", {"resolution.l0": a.l0, "kernel.radius_density": r, "kernel.radius_gradient": r,
@@ -66,27 +66,8 @@ def main(argv=None):
     prm, wf, wi, wp = eng.prm, eng.wf, eng.wi, eng.wp
     D, W = p.dim, 0 if a.without_wall_terms else sim.wall.code
 
-    # the passes with the dimension and the wall code as constants (numba literals), as the driver calls them
-    @numba.njit
-    def predict(X, U, X2, U2, Xref, nbr, cnt, st, n_act, prm, dt, wf, wi, wp):
-        return S.predict(D, W, X, U, X2, U2, Xref, nbr, cnt, st, n_act, prm, dt, wf, wi, wp)
-
-    @numba.njit
-    def density(X, U, N, P, DU, moved, nbr, cnt, st, n_act, prm, wf, wi, wp):
-        return S.density(D, W, X, U, N, P, DU, moved, nbr, cnt, st, n_act, prm, wf, wi, wp)
-
-    @numba.njit
-    def walls(X, P, nbr, cnt, st, prm):
-        return S.walls(D, X, P, nbr, cnt, st, prm)
-
-    @numba.njit
-    def correct(X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, st, n_act, prm, dt, wf, wi, wp):
-        return S.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, st, n_act, prm, dt, wf, wi, wp)
-
-    @numba.njit
-    def density_rows(X, U, N, P, DU, moved, nbr, cnt, st, rows, n_rows, prm, wf, wi, wp):
-        return S.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, st, rows, n_rows, prm, wf, wi, wp)
-
+    k = literal_passes(D, W)  # the passes with D and W as constants, as the driver calls them
+    predict, density, walls, correct, density_rows = k.predict, k.density, k.walls, k.correct, k.density_rows
     X, U = p.xt, p.ut
     rows = np.arange(n_act, dtype=np.int64)
     timings = {

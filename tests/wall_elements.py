@@ -1,9 +1,11 @@
-"""Test support: the production distance of points to the one-layer wall's elements
+"""Test support for the one-layer wall: the production distance of points to its elements
 (``walls.one_layer.terms._element_distance``) on plain ``planes, edges, counts`` arrays
-(``WallGeometry.element_arrays``), packed the way ``OneLayerWall.pack`` packs them."""
+(``WallGeometry.element_arrays``), packed the way ``OneLayerWall.pack`` packs them; and the removed
+layers' number density by direct summation over their explicit points (``removed_density``)."""
 
 import numba
 import numpy as np
+from scipy.spatial import cKDTree
 
 from emps.walls.one_layer import terms as T
 
@@ -42,3 +44,36 @@ def element_distances(x: np.ndarray, planes, edges, counts) -> np.ndarray:
     out = np.empty((len(x), len(planes), 2))
     _distances(x.shape[1], np.ascontiguousarray(x.T), wf, wi, len(planes), out)
     return out
+
+
+def removed_density(sim, x):
+    """Numpy: Z_n at points x [m, d], the direct sum of w over the removed layers' explicit points,
+    and the bound on the table's interpolation error there (test_one_layer.py,
+    ``test_exact_sums_off_lattice``: (h^2/8) d sum_v 2 re/r_v^3 over the points near the cut-off
+    plus a kink term h sqrt(d)/4 / re per point whose cut-off sphere crosses the cell, l0 units)."""
+    vp = sim.wall.geometry.virtual_points()
+    l0, d = sim.l0, sim.params.dim
+    re = sim.params.re_density / l0
+    h = 1.0 / sim.wall.nodes_per_l0
+    cell = h * np.sqrt(d)
+    tree = cKDTree(vp / l0)
+    z, bound = np.zeros(len(x)), np.zeros(len(x))
+    for a, xi in enumerate(x / l0):
+        v = vp[tree.query_ball_point(xi, re + cell)] / l0
+        r = np.sqrt(((v - xi) ** 2).sum(1))
+        z[a] = (re / r[r < re] - 1).sum()
+        bound[a] = h * h / 8 * d * (2 * re / r**3).sum() + cell / 4 / re * np.count_nonzero(np.abs(r - re) < cell)
+    return z, bound
+
+
+def input_order(sim):
+    """(positions [n, d], kinds [n]) in the original particle order."""
+    p = sim.particles
+    o = p.slots_in_input_order()
+    return p.x[o], p.kind[o]
+
+
+def engine_density(sim):
+    """The engine's number density of the fluid at the current positions, original order."""
+    n = sim._initial_density()
+    return n[sim.particles.slots_in_input_order()[: sim.particles.n_fluid]]

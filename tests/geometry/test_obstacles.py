@@ -14,7 +14,7 @@ from emps import Simulation, load_case
 from emps.case.schema import CaseError
 from emps.particles import OUT
 from emps.walls.one_layer import terms as T
-from wall_elements import element_distances
+from wall_elements import element_distances, engine_density, input_order, removed_density
 from emps.geometry.obstacles import obstacle_boxes
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
@@ -130,19 +130,6 @@ def test_one_layer_box_faces_distance_brute_force(which):
         assert np.array_equal(facing, inside_proj)
 
 
-def _input_order(sim):
-    """(positions [n, d], kinds [n]) in the original particle order."""
-    p = sim.particles
-    o = p.slots_in_input_order()
-    return p.x[o], p.kind[o]
-
-
-def _engine_density(sim):
-    """The engine's number density of the fluid at the current positions, original order."""
-    n = sim._initial_density()
-    return n[sim.particles.slots_in_input_order()[: sim.particles.n_fluid]]
-
-
 @numba.njit
 def _wall_density(X, wf, wi, wp, out):
     """The engine's one-layer density term (near-wall mask included) at the columns of X."""
@@ -160,26 +147,6 @@ def _direct_density(points, x, re):
     return out
 
 
-def _removed_density(sim, x):
-    """Numpy: Z_n at points x [m, d] by direct summation over the removed layers' explicit points,
-    and the bound on the table's interpolation error there (test_one_layer.py,
-    ``test_exact_sums_off_lattice``: (h^2/8) d sum_v 2 re/r_v^3 plus h sqrt(d)/4 / re per point
-    whose cut-off sphere crosses the table cell, in l0 units)."""
-    vp = sim.wall.geometry.virtual_points()
-    l0, d = sim.l0, sim.params.dim
-    re = sim.params.re_density / l0
-    h = 1.0 / sim.wall.nodes_per_l0
-    cell = h * np.sqrt(d)
-    tree = cKDTree(vp / l0)
-    z, bound = np.zeros(len(x)), np.zeros(len(x))
-    for a, xi in enumerate(x / l0):
-        v = vp[tree.query_ball_point(xi, re + cell)] / l0
-        r = np.sqrt(((v - xi) ** 2).sum(1))
-        z[a] = (re / r[r < re] - 1).sum()
-        bound[a] = h * h / 8 * d * (2 * re / r**3).sum() + cell / 4 / re * np.count_nonzero(np.abs(r - re) < cell)
-    return z, bound
-
-
 @pytest.mark.parametrize("which", ["3d-grounded-off", "3d-free", "2d-free-off"])
 def test_one_layer_density_equals_multilayer_around_box(which):
     """With a box in the water, the engine's number density with the one-layer wall's exact removed
@@ -192,7 +159,7 @@ def test_one_layer_density_equals_multilayer_around_box(which):
     nf = one.particles.n_fluid
     assert np.array_equal(multi.particles.x[: multi.particles.n_fluid], one.particles.x[:nf])
     xf = one.particles.x[:nf].copy()
-    n_multi, n_one = _engine_density(multi), _engine_density(one)
+    n_multi, n_one = engine_density(multi), engine_density(one)
     assert np.abs(n_one - n_multi).max() <= ROUNDING * n_multi.max()
     z = np.zeros(nf)
     _wall_density(np.ascontiguousarray(xf.T), one.engine.wf, one.engine.wi, one.engine.wp, z)
@@ -244,16 +211,16 @@ def test_3d_dam_break_onto_a_box(overrides):
         assert not np.any(np.all((xf > lo) & (xf < hi), axis=1))
     assert sim.steps == 400 and sim.umax > 0.5  # the column is collapsing
     assert xf[:, 0].max() > lo[0]  # the water has reached the box (and goes round it)
-    x, kind = _input_order(sim)
+    x, kind = input_order(sim)
     nf = sim.particles.n_fluid
     live = kind[:nf] != OUT
     re = sim.params.re_density
     pairs = _direct_density(x[kind != OUT], x[:nf], re)
-    n_eng = _engine_density(sim)
+    n_eng = engine_density(sim)
     z = np.zeros(nf)
     tol = np.full(nf, ROUNDING * sim.params.n0)
     if sim.wall.name == "one-layer":
-        z, bound = _removed_density(sim, x[:nf])
+        z, bound = removed_density(sim, x[:nf])
         tol += bound
         s, facing = sim.wall.geometry.distances(x[:nf][live])
         # (a face also "faces" the particles beyond the box, at s < -(box width): f_imp looks

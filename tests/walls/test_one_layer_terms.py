@@ -15,6 +15,7 @@ import pytest
 from numba import njit
 from scipy.spatial import cKDTree
 
+from wall_elements import engine_density, input_order, removed_density
 from emps import Simulation, load_case
 from emps.particles import OUT
 from emps.walls.one_layer import terms as T
@@ -35,23 +36,10 @@ def _column_3d(**over):
     return load_case(data, over)
 
 
-def _input_order(sim):
-    """(positions [n, d], kinds [n]) in the original particle order."""
-    p = sim.particles
-    o = p.slots_in_input_order()
-    return p.x[o], p.kind[o]
-
-
-def _engine_density(sim):
-    """The engine's number density of the fluid at the current positions, original order."""
-    n = sim._initial_density()
-    return n[sim.particles.slots_in_input_order()[: sim.particles.n_fluid]]
-
-
 def _pair_density(sim):
     """Numpy: sum of w(r; re_n) at each fluid particle over every other particle in the run
     (fluid and first-layer wall, none taken out), original order; 0 for a particle taken out."""
-    x, kind = _input_order(sim)
+    x, kind = input_order(sim)
     nf, re = sim.particles.n_fluid, sim.params.re_density
     live = np.nonzero(kind != OUT)[0]
     tree = cKDTree(x[live])
@@ -64,26 +52,6 @@ def _pair_density(sim):
         r = r[(r > 0) & (r < re)]
         out[i] = (re / r - 1).sum()
     return out
-
-
-def _removed_density(sim, x):
-    """Numpy: Z_n at points x [m, d], the direct sum of w over the removed layers' explicit points,
-    and the bound on the table's interpolation error there (test_one_layer.py,
-    ``test_exact_sums_off_lattice``: (h^2/8) d sum_v 2 re/r_v^3 over the points near the cut-off
-    plus a kink term h sqrt(d)/4 / re per point whose cut-off sphere crosses the cell, l0 units)."""
-    vp = sim.wall.geometry.virtual_points()
-    l0, d = sim.l0, sim.params.dim
-    re = sim.params.re_density / l0
-    h = 1.0 / sim.wall.nodes_per_l0
-    cell = h * np.sqrt(d)
-    tree = cKDTree(vp / l0)
-    z, bound = np.zeros(len(x)), np.zeros(len(x))
-    for a, xi in enumerate(x / l0):
-        v = vp[tree.query_ball_point(xi, re + cell)] / l0
-        r = np.sqrt(((v - xi) ** 2).sum(1))
-        z[a] = (re / r[r < re] - 1).sum()
-        bound[a] = h * h / 8 * d * (2 * re / r**3).sum() + cell / 4 / re * np.count_nonzero(np.abs(r - re) < cell)
-    return z, bound
 
 
 def _polynomial_density(sim, x):
@@ -101,16 +69,16 @@ def _check_density_against_direct_sums(sim):
     """The engine's number density at the run's current positions = numpy pair sums over the
     particles + the removed layers' Z (direct sum, within the table's interpolation bound; or the
     numpy polynomial, to rounding). Returns how many fluid particles had a removed-layer share."""
-    x, kind = _input_order(sim)
+    x, kind = input_order(sim)
     nf, n0 = sim.particles.n_fluid, sim.params.n0
-    n_eng, pairs = _engine_density(sim), _pair_density(sim)
+    n_eng, pairs = engine_density(sim), _pair_density(sim)
     live = kind[:nf] != OUT
     if sim.wall.density_function == "polynomial":
         z = _polynomial_density(sim, x[:nf])
         err = np.abs(n_eng - pairs - z)[live]
         assert err.max() <= ROUNDING * n0, err.max()
     else:
-        z, bound = _removed_density(sim, x[:nf])
+        z, bound = removed_density(sim, x[:nf])
         err = np.abs(n_eng - pairs - z)[live]
         assert np.all(err <= bound[live] + ROUNDING * n0), (err - bound[live]).max()
     assert (z[live] > 0.01 * n0).sum() > 20  # many particles near walls: the term is exercised
@@ -120,7 +88,7 @@ def _check_density_against_direct_sums(sim):
 def _check_inside_walls(sim):
     """Every fluid particle is at least d_min (less rounding) on the fluid side of every wall
     element it faces: the constraint is the last thing of each step."""
-    x, kind = _input_order(sim)
+    x, kind = input_order(sim)
     nf = sim.particles.n_fluid
     xf = x[:nf][kind[:nf] != OUT]
     s, facing = sim.wall.geometry.distances(xf)
@@ -257,10 +225,10 @@ def test_engine_initial_density_includes_the_removed_layers():
     over the particles plus the removed layers' explicit points, to rounding (lattice positions
     are table nodes); the removed layers give the particles next to a wall ~10 % of n0."""
     sim = Simulation(load_case("dambreak", COARSE))
-    x, _ = _input_order(sim)
+    x, _ = input_order(sim)
     nf = sim.particles.n_fluid
-    n_eng, pairs = _engine_density(sim), _pair_density(sim)
-    z, _ = _removed_density(sim, x[:nf])
+    n_eng, pairs = engine_density(sim), _pair_density(sim)
+    z, _ = removed_density(sim, x[:nf])
     np.testing.assert_allclose(n_eng, pairs + z, rtol=1e-13, atol=0)
     assert n_eng.min() < 0.9 * n_eng.max()  # free-surface particles; and the wall rows are covered:
     wall_rows = x[:nf, 0] < 0.02

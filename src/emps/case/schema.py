@@ -26,6 +26,17 @@ Positive = Annotated[float, Field(gt=0)]
 NonNeg = Annotated[float, Field(ge=0)]
 
 
+def _one_of(registry: dict, what: str):
+    """The validator of a section's ``model`` key: one of the names of ``registry``."""
+
+    def known(cls, v):
+        if v not in registry:
+            raise ValueError(f"unknown {what} model {v!r}; choose one of {', '.join(registry)}")
+        return v
+
+    return field_validator("model")(classmethod(known))
+
+
 class Section(BaseModel):
     # inf and nan are never a valid physical input (TOML allows them; they would run forever or blow up).
     # Strict types: a number must be a number (an integer is accepted where a float is expected, but
@@ -84,34 +95,19 @@ class PressureCfg(Section):
     #: 0 is the report's method; below 1, since the average alone leaves particle-pair modes unresisted
     smoothing: Annotated[float, Field(ge=0, lt=1)] = 0.0
 
-    @field_validator("model")
-    @classmethod
-    def _known(cls, v):
-        if v not in PRESSURE_MODELS:
-            raise ValueError(f"unknown pressure model {v!r}; choose one of {', '.join(PRESSURE_MODELS)}")
-        return v
+    _known = _one_of(PRESSURE_MODELS, "pressure")
 
 
 class GradientCfg(Section):
     model: str = "sum"
 
-    @field_validator("model")
-    @classmethod
-    def _known(cls, v):
-        if v not in GRADIENT_MODELS:
-            raise ValueError(f"unknown gradient model {v!r}; choose one of {', '.join(GRADIENT_MODELS)}")
-        return v
+    _known = _one_of(GRADIENT_MODELS, "gradient")
 
 
 class LaplacianCfg(Section):
     model: str = "standard"
 
-    @field_validator("model")
-    @classmethod
-    def _known(cls, v):
-        if v not in LAPLACIAN_MODELS:
-            raise ValueError(f"unknown Laplacian model {v!r}; choose one of {', '.join(LAPLACIAN_MODELS)}")
-        return v
+    _known = _one_of(LAPLACIAN_MODELS, "Laplacian")
 
 
 class CollisionCfg(Section):
@@ -119,12 +115,7 @@ class CollisionCfg(Section):
     distance: Annotated[float, Field(gt=0, lt=1)] = 0.5  #: in l0
     restitution: Annotated[float, Field(ge=0, le=1)] = 0.2
 
-    @field_validator("model")
-    @classmethod
-    def _known(cls, v):
-        if v not in COLLISION_MODELS:
-            raise ValueError(f"unknown collision model {v!r}; choose one of {', '.join(COLLISION_MODELS)}")
-        return v
+    _known = _one_of(COLLISION_MODELS, "collision")
 
 
 class WallCfg(Section):
@@ -136,12 +127,7 @@ class WallCfg(Section):
     table_resolution: Annotated[int, Field(ge=2, le=64)] | None = None  #: table nodes per l0 (default 32 2D, 8 3D)
     min_distance: Annotated[float, Field(gt=0, lt=0.5)] | None = None  #: in l0, f_imp distance (default collision.distance / 2)
 
-    @field_validator("model")
-    @classmethod
-    def _known(cls, v):
-        if v not in WALL_MODELS:
-            raise ValueError(f"unknown wall model {v!r}; choose one of {', '.join(WALL_MODELS)}")
-        return v
+    _known = _one_of(WALL_MODELS, "wall")
 
 
 class NeighboursCfg(Section):

@@ -94,36 +94,25 @@ def laplacian_row(D, model, i, X, U, nbr, a, b_fluid, b, re, re2):
     u0, u1 = U[0, i], U[1, i]
     u2 = U[2, i] if D > 2 else 0.0
     s0 = s1 = s2 = 0.0
-    if model == LAP_STANDARD:
-        for q in range(a, b_fluid):
-            j = nbr[q]
-            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
-            g = laplacian_weight(model, r2, re)
-            g = g if in_support(r2, re2) else 0.0
-            s0 += g * (U[0, j] - u0)
-            s1 += g * (U[1, j] - u1)
-            if D > 2:
-                s2 += g * (U[2, j] - u2)
-        # wall particles: zero velocity, so (u_j - u_i) g = -u_i g
-        sg = 0.0
-        for q in range(b_fluid, b):
-            j = nbr[q]
-            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
-            g = laplacian_weight(model, r2, re)
-            sg += g if in_support(r2, re2) else 0.0
-        s0 -= sg * u0
-        s1 -= sg * u1
-        s2 -= sg * u2
-    else:
-        for q in range(a, b):
-            j = nbr[q]
-            d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
-            g = laplacian_weight(model, r2, re)
-            g = g if in_support(r2, re2) else 0.0
-            s0 += g * (U[0, j] - u0)
-            s1 += g * (U[1, j] - u1)
-            if D > 2:
-                s2 += g * (U[2, j] - u2)
+    for q in range(a, b_fluid):
+        j = nbr[q]
+        d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
+        g = laplacian_weight(model, r2, re)
+        g = g if in_support(r2, re2) else 0.0
+        s0 += g * (U[0, j] - u0)
+        s1 += g * (U[1, j] - u1)
+        if D > 2:
+            s2 += g * (U[2, j] - u2)
+    # wall particles: zero velocity, so (u_j - u_i) g = -u_i g
+    sg = 0.0
+    for q in range(b_fluid, b):
+        j = nbr[q]
+        d0, d1, d2, r2 = offset(D, X, j, x0, x1, x2)
+        g = laplacian_weight(model, r2, re)
+        sg += g if in_support(r2, re2) else 0.0
+    s0 -= sg * u0
+    s1 -= sg * u1
+    s2 -= sg * u2
     return s0, s1, s2
 
 

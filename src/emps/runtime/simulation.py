@@ -39,10 +39,14 @@ class Simulation:
         wall_x, dummy_x = self.wall.build()
         self.particles = Particles.from_blocks(fluid_particles(case), wall_x, dummy_x)
         self.params = RunParameters.from_case(case, self.wall.total_layers)
-        self.l0 = self.params.l0
         self.probes = ProbeSet(case, self.params.re_gradient)
         self.out_log: list[dict] = []
         self.engine = Engine(self.particles, self.params, self.wall)
+
+    @property
+    def l0(self) -> float:
+        """The particle spacing (m)."""
+        return self.params.l0
 
     # time, step count and largest speed live in the engine's state
     @property

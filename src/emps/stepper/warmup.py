@@ -16,6 +16,7 @@ import json
 import os
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 from numba import njit
@@ -46,8 +47,9 @@ def passes_in_background(case) -> subprocess.Popen | None:
     return proc
 
 
-def _callers(D: int, W: int):
-    """Each pass with D and W as constants (numba literals), as the driver calls it."""
+def literal_passes(D: int, W: int) -> SimpleNamespace:
+    """Each pass with D and W as constants (numba literals), as the driver calls it, callable from
+    Python (the warm-up here, ``benchmarks/profile_step.py``)."""
 
     @njit
     def predict(X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
@@ -60,12 +62,21 @@ def _callers(D: int, W: int):
     @njit
     def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp):
         passes.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp)
+
+    @njit
+    def density_rows_serial(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp):
         passes.density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, wf, wi, wp)
 
     @njit
-    def pressures(X, P, PS, Pmin, nbr, cnt, stride, n_act, prm):
+    def walls(X, P, nbr, cnt, stride, prm):
         passes.walls(D, X, P, nbr, cnt, stride, prm)
+
+    @njit
+    def smooth(X, P, PS, nbr, cnt, stride, n_act, prm):
         passes.smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm)
+
+    @njit
+    def pmin(X, P, Pmin, nbr, cnt, stride, n_act, prm):
         passes.pmin(D, X, P, Pmin, nbr, cnt, stride, n_act, prm)
 
     @njit
@@ -73,7 +84,9 @@ def _callers(D: int, W: int):
         return passes.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt,
                               wf, wi, wp)
 
-    return predict, density, density_rows, pressures, correct
+    return SimpleNamespace(predict=predict, density=density, density_rows=density_rows,
+                           density_rows_serial=density_rows_serial, walls=walls, smooth=smooth, pmin=pmin,
+                           correct=correct)
 
 
 def compile_passes(case) -> None:
@@ -88,18 +101,21 @@ def compile_passes(case) -> None:
     p = Particles.from_blocks(fluid_particles(case), *wall.build())
     params = RunParameters.from_case(case, wall.total_layers)
     e = Engine(p, params, wall)
-    predict, density, density_rows, pressures, correct = _callers(e.d, wall.code)
+    k = literal_passes(e.d, wall.code)
     none = np.int64(0)  # the passes run over no particle: only their compilation is wanted
-    n_list = e.prm._replace(n_fluid=0, n_list=0)
+    empty = e.prm._replace(n_fluid=0, n_list=0)  # (the wall pass loops over n_fluid..n_list)
     dt = 0.0
-    predict(p.xt, p.ut, e.X2, e.U2, e.Xref, e.nbr, e.cnt, e.stride, none, e.prm, dt, e.wf, e.wi, e.wp)
-    density(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, none, e.prm, e.wf,
-            e.wi, e.wp)
-    density_rows(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, e.alist, none,
-                 e.prm, e.wf, e.wi, e.wp)
-    pressures(e.X2, p.pressure, e.ps, e.pmin, e.nbr, e.cnt, e.stride, none, n_list)
-    correct(e.X2, e.U2, p.xt, p.ut, e.Xref, e.outflag, p.ids, p.pressure, e.pmin, e.nbr, e.cnt, e.stride, none,
-            e.prm, dt, e.wf, e.wi, e.wp)
+    k.predict(p.xt, p.ut, e.X2, e.U2, e.Xref, e.nbr, e.cnt, e.stride, none, e.prm, dt, e.wf, e.wi, e.wp)
+    k.density(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, none, e.prm, e.wf,
+              e.wi, e.wp)
+    for rows in (k.density_rows, k.density_rows_serial):
+        rows(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, e.alist, none,
+             e.prm, e.wf, e.wi, e.wp)
+    k.walls(e.X2, p.pressure, e.nbr, e.cnt, e.stride, empty)
+    k.smooth(e.X2, p.pressure, e.ps, e.nbr, e.cnt, e.stride, none, e.prm)
+    k.pmin(e.X2, p.pressure, e.pmin, e.nbr, e.cnt, e.stride, none, empty)
+    k.correct(e.X2, e.U2, p.xt, p.ut, e.Xref, e.outflag, p.ids, p.pressure, e.pmin, e.nbr, e.cnt, e.stride, none,
+              e.prm, dt, e.wf, e.wi, e.wp)
 
 
 def main() -> int:

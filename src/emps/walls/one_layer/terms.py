@@ -123,26 +123,6 @@ def _box_near(D, wf, r, x0, x1, x2, reach):
 
 
 @njit(inline="always", **KW)
-def _orthant_cell(D, wf, wi, wp, r, s, x0, x1, x2):
-    """Table cell of orthant s (bit k: upper face along axis k) of the box in wf row r:
-    (valid, node, f0, f1, f2, sign)."""
-    rt = wi[0, H_RTAB]
-    y0, y_per, npl = wf[rt, T_Y0], wf[rt, T_YPER], wf[rt, T_NPL]
-    n = int(wf[rt, T_N])
-    inv_l0 = wp.inv_l0
-    i0, f0 = _axis((x0 - wf[r, (s & 1) * D]) * inv_l0, y0, y_per, npl, n)
-    i1, f1 = _axis((x1 - wf[r, ((s >> 1) & 1) * D + 1]) * inv_l0, y0, y_per, npl, n)
-    i2, f2 = 0, 0.0
-    par = (s & 1) + ((s >> 1) & 1)
-    if D > 2:
-        i2, f2 = _axis((x2 - wf[r, ((s >> 2) & 1) * D + 2]) * inv_l0, y0, y_per, npl, n)
-        par += (s >> 2) & 1
-    sign = -1.0 if par & 1 else 1.0
-    base = (i0 * n + i1) * n + i2 if D > 2 else i0 * n + i1
-    return (i0 >= 0) & (i1 >= 0) & (i2 >= 0), base, f0, f1, f2, sign
-
-
-@njit(inline="always", **KW)
 def _table_geometry(wf, wi, wp):
     """(y0, y_per, nodes per l0, nodes per axis, 1/l0) of the orthant table."""
     rt = wi[0, H_RTAB]
