@@ -48,7 +48,6 @@ def main(argv=None):
         CLOCK = time.thread_time
     numba.set_num_threads(a.threads)
     from emps import Simulation, load_case
-    from emps.stepper import driver as R
     from emps.stepper.warmup import literal_passes
 
     r = a.radius
@@ -59,23 +58,25 @@ def main(argv=None):
     sim.advance_engine(np.inf, max_steps=a.steps)
     eng = sim.engine
     p = sim.particles
-    n_act = int(eng.si[R.J_NACT])
+    n_act = eng.n_act
     st = eng.stride
     reps = max(5, int(3e6 / p.n_total))
     dt = 1e-12  # the state barely moves while timed
-    prm, wf, wi, wp = eng.prm, eng.wf, eng.wi, eng.wp
+    prm, lists, terms = eng.prm, eng.lists, eng.term_data
     D, W = p.dim, 0 if a.without_wall_terms else sim.wall.code
 
     k = literal_passes(D, W)  # the passes with D and W as constants, as the driver calls them
-    predict, density, walls, correct, density_rows = k.predict, k.density, k.walls, k.correct, k.density_rows
-    X, U = p.xt, p.ut
+    f = eng.fields
+    f_copy = f._replace(x=f.x2.copy(), u=f.u2.copy())  # (correct writes x^{k+1} here, not into the state)
+    f_rows = f._replace(n=f.n.copy(), p=f.p.copy())
     rows = np.arange(n_act, dtype=np.int64)
     timings = {
-        "predict (Laplacian, u*, x*)": lambda: predict(X, U, eng.X2, eng.U2, eng.Xref, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi, wp),
-        "density (n, P, collision check)": lambda: density(eng.X2, eng.U2, p.number_density, p.pressure, eng.DU, eng.moved, eng.nbr, eng.cnt, st, n_act, prm, wf, wi, wp),
-        "walls (wall pressure)": lambda: walls(eng.X2, p.pressure, eng.nbr, eng.cnt, st, prm),
-        "correct (gradient, u, x, checks)": lambda: correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi, wp),
-        "density of all rows (reference for a full recompute)": lambda: density_rows(eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows, n_act, prm, wf, wi, wp),
+        "predict (Laplacian, u*, x*)": lambda: k.predict(f, lists, n_act, prm, dt, terms),
+        "density (n, P, collision check)": lambda: k.density(f, lists, n_act, prm, dt, terms),
+        "walls (wall pressure)": lambda: k.walls(f, lists, prm, eng.motion.acc),
+        "correct (gradient, u, x, checks)": lambda: k.correct(f_copy, lists, n_act, prm, dt, terms),
+        "density of all rows (reference for a full recompute)": lambda: k.density_rows(f_rows, lists, rows, n_act, prm,
+                                                                                       dt, terms),
     }
     res = {k: best(f, reps) for k, f in timings.items()}
     res["list rebuild (sort + lists)"] = best(lambda: eng.rebuild(), max(3, reps // 10))

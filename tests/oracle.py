@@ -442,16 +442,15 @@ def check_lists_exact(sim):
     neighbours when the gradient needs P_min (``min``, ``cmps``). No duplicates, no OUT particle,
     no particle beyond r_list."""
     from emps.particles import DUMMY, FLUID, OUT, WALL
-    from emps.stepper.driver import J_NACT
 
     eng, p = sim.engine, sim.particles
     nf, nl = p.n_fluid, p.n_list
     x = p.x.copy()
-    x[:nf] = eng.Xref.T
-    x[eng.mv[0]] = eng.mv[3].T
+    x[:nf] = eng.fields.xref.T
+    x[eng.motion.slot] = eng.motion.xref.T
     kind = p.kind
     r = eng.r_list
-    n_act = int(eng.si[J_NACT])
+    n_act = eng.n_act
     assert np.all(kind[:n_act] == FLUID) and np.all(kind[n_act:nf] == OUT)
     live = np.nonzero(kind != OUT)[0]
     rows = np.r_[np.arange(n_act), np.arange(nf, nl)]

@@ -162,7 +162,7 @@ def test_one_layer_density_equals_multilayer_around_box(which):
     n_multi, n_one = engine_density(multi), engine_density(one)
     assert np.abs(n_one - n_multi).max() <= ROUNDING * n_multi.max()
     z = np.zeros(nf)
-    _wall_density(np.ascontiguousarray(xf.T), one.engine.wf, one.engine.wi, one.engine.wp, z)
+    _wall_density(np.ascontiguousarray(xf.T), *one.engine.term_data, z)
     z_ref = _direct_density(one.wall.geometry.virtual_points(), xf, one.params.re_density)
     assert np.abs(z - z_ref).max() <= ROUNDING * n_multi.max()
     # the box's removed layers matter: particles next to the box get part of their density from them

@@ -29,14 +29,12 @@ sys.setswitchinterval(1e-4)  # (the simulator's threads hand the interpreter ove
 def run(device: str, cfg: dict) -> dict:
     from emps.case.schema import load_case
     from emps.runtime.simulation import Simulation
-    from emps.stepper.driver import J_SINCE
 
     case = load_case(cfg.get("case", "dambreak"), {**cfg.get("set", {}), "run.device": device})
     sim = Simulation(case)
     eng = sim.engine
     if "stride" in cfg:
-        eng.stride = int(cfg["stride"])
-        eng.nbr = np.zeros(eng.n_list * eng.stride, np.int32)
+        eng.resize_lists(int(cfg["stride"]))
     p = sim.particles
     if "kick" in cfg:  # one fluid particle put at x with velocity u (before the first step)
         k = cfg["kick"]
@@ -45,7 +43,7 @@ def run(device: str, cfg: dict) -> dict:
     t0 = time.perf_counter()
     if cfg.get("scheduled_start"):  # no set-up build: the first step's scheduled rebuild makes the lists
         eng.lists_valid = True
-        eng.si[J_SINCE] = eng.prm.interval
+        eng.clock["since"] = eng.prm.interval
     else:
         p.number_density[: p.n_fluid] = sim._initial_density()
     if "t_stop" in cfg:

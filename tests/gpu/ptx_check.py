@@ -69,9 +69,8 @@ def main(argv) -> int:
     eng._dynamic = eng._smooth = eng._pmin = eng._continuity = eng._shifting = True  # every kernel
     eng._ensure_device()
     eng._stages(0)
-    eng.k.density_all[1, 1](*(eng._dev["X"], eng._dev["U"], eng._dev["N"], eng._dev["P"], eng._dev["DU"],
-                             eng._dev["moved"], eng._dev["nbr"], eng._dev["cnt"], eng.stride, eng.prm, 1,
-                             eng._dev["wf"], eng._dev["wi"], eng.wp))
+    d = eng._dev
+    eng.k.density_all[1, 1](d["f"], d["lists"], eng.prm, 1, d["terms"])
     bad = 0
     for kname, (disp, sig) in seen.items():
         t0 = time.perf_counter()

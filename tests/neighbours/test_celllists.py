@@ -15,7 +15,7 @@ import pytest
 
 from emps import Simulation, load_case
 from emps.particles import DUMMY, FLUID, OUT, WALL
-from emps.stepper.driver import J_NACT, J_NMOVED, J_PHASE, PAUSE, REBUILD
+from emps.stepper.control import PAUSE, REBUILD
 from oracle import brute_force_pairs, check_lists_exact as _check_exact, list_segments as _rows
 
 COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False}
@@ -82,9 +82,9 @@ def test_engine_lists_cover_every_pair_at_every_stage(radii, gradient):
     while sim.steps < 330:  # the first collisions come near step 280
         reason = eng.advance(max_phases=1)
         assert reason in (PAUSE, REBUILD)
-        collided += int(eng.si[J_NMOVED] > 0 and eng.si[J_PHASE] == 2)
-        x = eng._state_buffers()[0].T
-        n_act = int(eng.si[J_NACT])
+        collided += int(eng.clock["n_moved"][0] > 0 and eng.clock["phase"][0] == 2)
+        x = eng.stage_positions().T
+        n_act = eng.n_act
         assert np.all(p.kind[:n_act] == FLUID)
         rows = np.r_[np.arange(stages % 4, n_act, 4), np.arange(p.n_fluid + stages % 4, p.n_list, 4)]
         r = np.sqrt(((x[rows, None, :] - x[None, :, :]) ** 2).sum(axis=2))
@@ -96,7 +96,7 @@ def test_engine_lists_cover_every_pair_at_every_stage(radii, gradient):
             want = set(np.nonzero((ri < radius) & (p.kind != OUT))[0].tolist()) - {i}
             if i >= p.n_fluid:
                 want = {j for j in want if j < (p.n_list if gradient == "cmps" else p.n_fluid)}
-            assert want <= set(row.tolist()), f"pair missed for particle {i} at stage {eng.si[J_PHASE]}"
+            assert want <= set(row.tolist()), f"pair missed for particle {i} at stage {eng.clock['phase'][0]}"
         stages += 1
     assert stages >= 3 * 330  # x^k, x* and x** (the after-collision stage only when particles collide)
     assert eng.early_builds > 0  # the skin was too small for the interval: rebuilt early

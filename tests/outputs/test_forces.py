@@ -24,7 +24,6 @@ from emps.particles import FLUID, OUT, WALL
 from emps.physics.kernel import weight_np
 from emps.runtime import checkpoint
 from emps.runtime.simulation import Simulation, read_probes
-from emps.stepper.driver import J_STEPS
 
 RHO, G = 1000.0, 9.8
 QUIET = {"output.vtu": False, "output.snapshots": False, "output.animation": False, "checkpoint.every_seconds": 0}
@@ -133,7 +132,7 @@ def test_formula_against_all_pairs(model):
     p.u[:nf] = rng.normal(0, 0.3, (nf, 2))
     p.pressure[:nw] = rng.uniform(0, 3000, nw)
     p.kind[:5] = OUT  # no force
-    sim.engine.si[J_STEPS] = 7  # (steps > 0: the wall pressures are the state's, not carried)
+    sim.engine.clock["steps"] = 7  # (steps > 0: the wall pressures are the state's, not carried)
     got = _rows(sim)
     want = _brute(sim)
     for name, F in want.items():

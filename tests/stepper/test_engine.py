@@ -32,7 +32,6 @@ import oracle
 from emps import Simulation, load_case
 from emps.outputs.vtu import read_vtu_points
 from emps.particles import FLUID, OUT
-from emps.stepper.driver import J_NMOVED, J_PHASE, S_DT
 
 # the report's collision (the built-in dam break ships the dynamic one; it has its own tests below)
 COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False, "collision.model": "fixed",
@@ -70,7 +69,7 @@ def _engine_collided(sim):
     """Original indices of the particles the engine's last step moved by collisions."""
     e = sim.engine
     nf = sim.particles.n_fluid
-    return set(sim.particles.ids[np.nonzero(e.moved[:nf])[0]].tolist()) if e.si[J_NMOVED] else set()
+    return set(sim.particles.ids[np.nonzero(e.fields.moved[:nf])[0]].tolist()) if e.clock["n_moved"][0] else set()
 
 
 @pytest.mark.parametrize("overrides,need_collision", [
@@ -93,10 +92,10 @@ def test_one_step_equals_the_oracle(overrides, need_collision):
         x, u, kind = _state(sim)
         umax = sim.umax
         sim.advance_engine(math.inf, max_steps=1)
-        if sim.engine.si[J_NMOVED] > 0:
+        if sim.engine.clock["n_moved"][0] > 0:
             break
-    assert sim.engine.si[J_NMOVED] > 0 or not need_collision
-    dt = float(sim.engine.st[S_DT])
+    assert sim.engine.clock["n_moved"][0] > 0 or not need_collision
+    dt = sim.engine.dt
     assert dt == pytest.approx(oracle.time_step(prm, umax), rel=1e-15)  # the rule; umax is the engine's own
     ref = oracle.step(x, u, kind, prm, dt)
     _compare(sim, ref, str(overrides))
@@ -166,17 +165,17 @@ def test_collided_particles_get_the_density_at_their_moved_positions():
     e = sim.engine
     for _ in range(4 * 200):  # stop right after the density stage of a step in which particles collided
         e.advance(max_phases=1)
-        if e.si[J_PHASE] == 2 and e.si[J_NMOVED] > 0:
+        if e.clock["phase"][0] == 2 and e.clock["n_moved"][0] > 0:
             e.advance(max_phases=1)  # the recomputation around the moved particles
             break
-    assert e.si[J_NMOVED] > 0 and e.si[J_PHASE] == 3
+    assert e.clock["n_moved"][0] > 0 and e.clock["phase"][0] == 3
     p = sim.particles
-    x = np.ascontiguousarray(e.X2.T)
+    x = np.ascontiguousarray(e.fields.x2.T)
     fresh = oracle.number_density(x, p.kind, sim.params.re_density)
     act = p.kind[: p.n_fluid] == FLUID
     # the collisions really changed some densities: x** differs from x* of the moved particles
-    moved = np.nonzero(e.moved[: p.n_fluid])[0]
-    assert len(moved) > 0 and np.abs(e.DU[:, moved]).max() > 0
+    moved = np.nonzero(e.fields.moved[: p.n_fluid])[0]
+    assert len(moved) > 0 and np.abs(e.fields.du[:, moved]).max() > 0
     np.testing.assert_allclose(p.number_density[: p.n_fluid][act], fresh[: p.n_fluid][act], rtol=1e-13, atol=0)
 
 
@@ -240,7 +239,7 @@ def test_three_dimensions_follow_the_oracle(smoothing):
     for k in range(60):
         x, u, kind = _state(sim)
         sim.advance_engine(math.inf, max_steps=1)
-        dt = float(sim.engine.st[S_DT])
+        dt = sim.engine.dt
         _compare(sim, oracle.step(x, u, kind, prm, dt), f"step {k + 1}")
     assert sim.umax > 0.25  # the column is collapsing
     assert sim.engine.builds > 3 and not np.array_equal(sim.particles.ids, np.arange(sim.particles.n_total))
@@ -270,7 +269,7 @@ def test_the_enhanced_models_follow_the_oracle(overrides):
     n_state, p_last = p.number_density[o].copy(), p.pressure[o].copy()
     umax = sim.umax
     sim.advance_engine(math.inf, max_steps=1)
-    dt = float(sim.engine.st[S_DT])
+    dt = sim.engine.dt
     assert dt == pytest.approx(oracle.time_step(prm, umax), rel=1e-15)
     ref = oracle.step(x, u, kind, prm, dt, n_state=n_state, p_last=p_last)
     _compare(sim, ref, str(overrides))
@@ -299,17 +298,17 @@ def test_wall_velocities_enter_as_the_oracle_says(overrides):
     floor = p.n_fluid + np.nonzero(sim.wall.part == 0)[0]
     p.u[floor, 0] = 0.5
     p.u[floor, 1] = -0.05
-    sim.engine.U2[:, floor] = p.ut[:, floor]
+    sim.engine.fields.u2[:, floor] = p.ut[:, floor]
     prm = sim.params
     x, u, kind = _state(sim)
     o = p.slots_in_input_order()
     n_state, p_last = p.number_density[o].copy(), p.pressure[o].copy()
     umax = sim.umax
     sim.advance_engine(math.inf, max_steps=1)
-    ref = oracle.step(x, u, kind, prm, float(sim.engine.st[S_DT]), n_state=n_state, p_last=p_last)
+    ref = oracle.step(x, u, kind, prm, sim.engine.dt, n_state=n_state, p_last=p_last)
     _compare(sim, ref, str(overrides))
     still = oracle.step(x, np.where(np.arange(len(u))[:, None] >= p.n_fluid, 0.0, u), kind, prm,
-                        float(sim.engine.st[S_DT]), n_state=n_state, p_last=p_last)
+                        sim.engine.dt, n_state=n_state, p_last=p_last)
     assert np.abs(still.u - ref.u).max() > 1e-6  # (the floor's velocity does change the step)
 
 

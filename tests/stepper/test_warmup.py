@@ -9,8 +9,9 @@ from emps import Simulation, load_case
 from emps.stepper import passes
 from emps.stepper.warmup import compile_passes
 
-PASSES = (passes.predict, passes.density, passes.density_rows, passes.density_rows_serial, passes.walls,
-          passes.smooth, passes.pmin, passes.correct)
+#: the compiled parallel loops of the passes this case runs (``passes.STAGES``)
+PASSES = tuple(getattr(passes, f"_{name}_loop") for name in ("predict", "density", "density_rows",
+                                                            "density_rows_serial", "walls", "smooth", "pmin", "correct"))
 
 
 @pytest.mark.parametrize("wall", ["particles", "one-layer"])

@@ -148,14 +148,14 @@ def test_moving_paddle_sits_where_its_law_puts_it_and_lists_stay_exact():
     were; the lists equal brute force at the build positions (moving walls re-binned)."""
     sim = Simulation(_flume())
     p, eng = sim.particles, sim.engine
-    slot = eng.mv[0]
+    slot = eng.motion.slot
     assert len(slot) > 0
     rest = p.x.copy()
     still = np.setdiff1d(np.arange(p.n_fluid, p.n_total), slot)
     moved = 0.0
     for _ in range(6):
         sim.advance_engine(math.inf, max_steps=200)
-        st = body_states(eng.mv[4], eng.mv[5], sim.t)[0]
+        st = body_states(eng.motion.tab, eng.motion.meta, sim.t)[0]
         assert np.array_equal(p.x[slot, 0], rest[slot, 0] + st[0])
         assert np.array_equal(p.u[slot, 0], np.full(len(slot), st[4]))
         assert np.array_equal(p.x[still], rest[still]) and not p.u[still].any()
@@ -203,8 +203,8 @@ def test_a_moving_wall_carries_the_fluid_pressure_with_its_acceleration():
     acc[0] = 3.0
     acc[1] = 2.0
     P_rest, P_acc = P.copy(), P.copy()
-    passes.walls(2, p.xt, P_rest, eng.nbr, eng.cnt, eng.stride, eng.prm, np.zeros((2, 0)))
-    passes.walls(2, p.xt, P_acc, eng.nbr, eng.cnt, eng.stride, eng.prm, acc)
+    passes.walls(2, eng.fields._replace(x2=p.xt, p=P_rest), eng.lists, eng.prm, np.zeros((2, 0)))
+    passes.walls(2, eng.fields._replace(x2=p.xt, p=P_acc), eng.lists, eng.prm, acc)
     floor = [j for j in range(nf, p.n_list) if p.xt[1, j] < 0 and eng.cnt[0, j] > 0 and P_rest[j] > 0]
     j = floor[len(floor) // 2]
     diff = P_acc[j] - P_rest[j]
@@ -279,10 +279,10 @@ def test_a_3d_flap_turns_about_its_hinge_with_exact_lists():
     })
     sim = Simulation(case)
     p, eng = sim.particles, sim.engine
-    slot = eng.mv[0]
+    slot = eng.motion.slot
     rest = p.x[slot].copy()
     sim.advance_engine(math.inf, max_steps=150)
-    th = body_states(eng.mv[4], eng.mv[5], sim.t)[0, 3]
+    th = body_states(eng.motion.tab, eng.motion.meta, sim.t)[0, 3]
     assert th > 0.05  # about +y (right-handed), the top towards +x is a positive angle
     c, s = math.cos(th), math.sin(th)
     r = rest - [0.13, 0.0, 0.0]

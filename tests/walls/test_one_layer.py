@@ -3,7 +3,7 @@ brute-force sums over the removed layers' explicit lattice points, geometry, pol
 runs (still tank, dam break) in which no particle crosses a wall.
 
 The terms (``walls.one_layer.terms``) are evaluated per particle by small compiled wrappers on the
-run's own data (``sim.engine.wf``, ``wi``), at positions in the original particle order. The
+run's own data (``sim.engine.term_data``), at positions in the original particle order. The
 reference is always an independent numpy sum over explicit points: the multi-layer wall's particles
 of layers 2..K, or ``wall.geometry.virtual_points()`` (which ``test_virtual_lattice_is_the_removed_layers``
 shows to be those layers). At lattice positions, where the tables have nodes, the only difference
@@ -100,7 +100,7 @@ def _terms(sim, X, U=None, P=None, pmin=None, grad_model=0):
     pmin = np.zeros(n) if pmin is None else pmin
     nbr = np.nonzero(kind == WALL)[0].astype(np.int32)
     out = np.zeros((nf, 7))
-    _terms_at(X, U, P, pmin, grad_model, nbr, nf, sim.engine.wf, sim.engine.wi, sim.engine.wp, out)
+    _terms_at(X, U, P, pmin, grad_model, nbr, nf, sim.engine.term_data.f, sim.engine.term_data.i, sim.engine.term_data.p, out)
     return out
 
 
@@ -341,12 +341,12 @@ def test_exact_sums_off_lattice(dim):
     vp = w.geometry.virtual_points()
     ref = _brute(vp, x, prm.re_density, prm.re_laplacian, prm.re_gradient)
     got = np.zeros_like(ref)
-    _table_components(X, sim.engine.wf, sim.engine.wi, sim.engine.wp, got)
+    _table_components(X, sim.engine.term_data.f, sim.engine.term_data.i, sim.engine.term_data.p, got)
     got[:, 2:2 + dim] /= l0  # G is tabulated in l0 units
     # the engine's density term (behind the near-wall mask) gives the same Z (to rounding: the
     # wrappers are compiled with other fastmath flags than the terms' own)
     z_term = np.zeros(len(x))
-    _public_density(X, sim.engine.wf, sim.engine.wi, sim.engine.wp, z_term)
+    _public_density(X, sim.engine.term_data.f, sim.engine.term_data.i, sim.engine.term_data.p, z_term)
     assert np.abs(z_term - got[:, 0]).max() <= ROUNDING * prm.n0
     h, re = 1.0 / w.nodes_per_l0, prm.re_density / l0
     bound = np.zeros(len(x))

@@ -259,7 +259,7 @@ def test_near_wall_mask_is_conservative(dim):
 
     case = load_case("dambreak", COARSE) if dim == 2 else _column_3d()
     sim = Simulation(case)
-    wf, wi, wp = sim.engine.wf, sim.engine.wi, sim.engine.wp
+    wf, wi, wp = sim.engine.term_data
     tank = np.asarray(case.geometry.tank)
     rng = np.random.default_rng(3)
     X = np.ascontiguousarray((rng.uniform(-0.2, 1.2, (200_000 if dim == 2 else 400_000, dim)) * tank).T)

@@ -15,15 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from emps.stepper.driver import J_NACT
 
 
 def step_bytes(eng) -> dict:
     """Estimated least memory traffic of one step of the GPU engine ``eng`` (bytes, by pass)."""
     prm, D = eng.prm, eng.d
     nf, n_list = eng.nf, eng.n_list
-    cnt = np.asarray(eng.cnt, dtype=np.int64)  # (copied back from the GPU)
-    n_act = int(eng.si[J_NACT])
+    cnt = np.asarray(eng.state_arrays()["engine_cnt"], dtype=np.int64)  # (copied back from the GPU)
+    n_act = eng.n_act
     fluid, walls = cnt[:, :n_act], cnt[:, nf:n_list]
     f1, f2 = int(fluid[1].sum()), int(fluid[2].sum())
     w0, w1 = int(walls[0].sum()), int(walls[1].sum())

@@ -3,12 +3,14 @@
 ``GpuEngine`` is an ``Engine`` (same host-side state, so that ``Simulation``, the run loop, the
 outputs and the checkpoints work on it unchanged) whose ``advance``, ``rebuild`` and
 ``number_density`` run on the GPU. The particle data are uploaded once, at the first call, and
-stay on the GPU: the host launches whole steps (the kernels of ``emps.gpu.kernels``, in the order
-of ``emps.stepper.driver.advance``) and reads the two small state arrays once every few steps
-(``sync_every``) to learn whether the device stopped (``t_stop``, unstable, particles out, a list
-row past the stride). The particles' arrays are copied back when ``advance`` returns, which
-``Simulation`` asks for only at output and checkpoint times; the engine's own buffers (``X2``,
-``U2``, ``Xref``, ``nbr``, ``cnt``, ``outflag``) are copied back only when read (a checkpoint).
+stay on the GPU, as the same named records as on the host (``emps.stepper.state``: ``Fields``,
+``Lists``, ``Grid`` of device arrays, the clock ``GPU_CLOCK``): the host launches whole steps (the
+kernels of ``emps.gpu.kernels``, in the order of ``emps.stepper.driver.advance``) and reads the
+small clock once every few steps (``sync_every``) to learn whether the device stopped (``t_stop``,
+unstable, particles out, a list row past the stride). The particles' arrays are copied back when
+``advance`` returns, which ``Simulation`` asks for only at output and checkpoint times; the
+engine's own buffers (second buffer, build positions, lists, out flags) are copied back only when
+read (``state_arrays``, ``left_domain``).
 
 A host write to the particles' arrays after the first call must be followed by ``upload()``
 (nothing in emps does that: a checkpoint is restored before the first call).
@@ -22,33 +24,15 @@ import numpy as np
 from numba import cuda
 
 from emps.gpu import kernels as K
-from emps.gpu.kernels import (C_EARLY, C_HALT, C_LONGEST, C_POINT, C_REB, HALT_LEFT, HALT_REBUILD, HALT_STOP,
-                              HALT_UNSTABLE, N_XSI, N_XST, POINT_COLLIDE, POINT_END, POINT_PREDICT, POINT_START, TPB,
-                              X_DTGIVEN, X_TSTOP, blocks)
+from emps.gpu.kernels import (GPU_CLOCK, HALT_LEFT, HALT_REBUILD, HALT_STOP, HALT_UNSTABLE, LONGEST, N_COUNTS,
+                              POINT_COLLIDE, POINT_END, POINT_PREDICT, POINT_START, TPB, blocks)
 from emps.physics.density import DENSITY_CONTINUITY, DENSITY_SUMMATION, SHIFT_FICKIAN
 from emps.physics.operators import GRAD_SUM
 from emps.physics.pairs import COLLISION_DYNAMIC
-from emps.stepper.driver import J_NACT, J_PHASE, J_STEPS, LEFT_DOMAIN, N_SI, N_ST, S_DT, S_T, STOP, UNSTABLE
+from emps.stepper.control import LEFT_DOMAIN, STOP, UNSTABLE
 from emps.stepper.engine import Engine
-
-#: the engine's own arrays that have a host copy (for checkpoints): copied back when read
-_MIRRORED = ("X2", "U2", "Xref", "nbr", "cnt", "outflag")
-
-
-def _mirrored(name):
-    def get(self):
-        if name in self._stale:
-            self._stale.discard(name)
-            self._dev[name].copy_to_host(self._host[name])
-        return self._host[name]
-
-    def put(self, value):
-        self._host[name] = value
-        self._stale.discard(name)
-        if self._dev is not None:  # (a host write after the start: the device takes it)
-            self._dev[name] = cuda.to_device(value)
-
-    return property(get, put)
+from emps.stepper.state import CLOCK, Fields, Lists
+from emps.walls.hooks import TermData
 
 
 class GpuEngine(Engine):
@@ -59,11 +43,10 @@ class GpuEngine(Engine):
     #: looked at between calls): a few seconds of GPU time
     call_particle_steps = 2_000_000_000
 
-    def __init__(self, particles, params, wall, cells_per_radius: int = 2, sync_every: int = 16):
-        self._host: dict = {}
-        self._stale: set = set()
-        self._dev: dict | None = None
-        super().__init__(particles, params, wall, cells_per_radius)
+    def __init__(self, particles, params, terms, cells_per_radius: int = 2, sync_every: int = 16):
+        self._dev = None
+        self._stale = False  #: the host's copies of the engine's own buffers are older than the device's
+        super().__init__(particles, params, terms, cells_per_radius)
         self.sync_every = int(sync_every)
         self.k = K.build(self.d, wall.code)
         prm = self.prm
@@ -84,190 +67,189 @@ class GpuEngine(Engine):
 
     def upload(self) -> None:
         """Copy every array of the run to the GPU (the first call does it)."""
-        p, g, h = self.p, self.grid, self._host
-        nf, d = self.nf, self.d
         to = cuda.to_device
-        dev = {
-            "X": to(p.xt), "U": to(p.ut), "kind": to(p.kind), "N": to(p.number_density), "P": to(p.pressure),
-            "ids": to(p.ids), "Pmin": to(self.pmin), "PS": to(self.ps), "DU": to(self.DU), "moved": to(self.moved),
-            "wf": to(self.wf), "wi": to(self.wi), "acc": to(self.mv[6]),
-            "lo": to(np.ascontiguousarray(g.lo[:d])), "dims": to(np.ascontiguousarray(g.dims[:d])),
-            "f_start": cuda.device_array(g.n_cells + 2, np.int64),
-            "w_start": to(self.w_start), "w_items": to(self.w_items),
-            "d_start": to(self.d_start), "d_items": to(self.d_items),
-            "cells": cuda.device_array(max(nf, 1), np.int64), "count": cuda.device_array(g.n_cells + 1, np.int64),
-            "fill": cuda.device_array(g.n_cells + 1, np.int64), "tmp": cuda.device_array(max(nf, 1), np.int64),
-            "order": cuda.device_array(max(nf, 1), np.int64),
+        f, g, nf, d = self.fields, self.grid, self.nf, self.d
+        n_cells = self.cell_grid.n_cells
+        m = max(nf, 1)
+
+        def scratch(shape, dtype=np.float64):
+            return cuda.device_array(shape, dtype)
+
+        df = Fields(*(to(a) for a in f))
+        dg = g._replace(lo=to(np.ascontiguousarray(g.lo[:d])), dims=to(np.ascontiguousarray(g.dims[:d])),
+                        f_start=scratch(n_cells + 2, np.int64), w_start=to(g.w_start), w_items=to(g.w_items),
+                        d_start=to(g.d_start), d_items=to(g.d_items), order=scratch(m, np.int64),
+                        cells=scratch(m, np.int64), tmp_f=scratch(1), tmp_i=scratch(m, np.int64),
+                        tmp_b=scratch(1, np.int8))
+        # the permutation's scratch: the fields it moves (the others are placeholders)
+        sf = Fields(x=scratch((d, m)), u=scratch((d, m)), x2=scratch((d, m)), u2=scratch((d, m)), xref=scratch((d, 1)),
+                    kind=scratch(m, np.int8), n=scratch(m), p=scratch(m), pmin=scratch(1), ps=scratch(1),
+                    du=scratch((d + 1, m)), moved=scratch(m, np.int8), outflag=scratch(1, np.int8),
+                    ids=scratch(m, np.int64))
+        self._dev = {
+            "f": df, "scratch": sf, "grid": dg,
+            "lists": Lists(to(self.lists.nbr), to(self.lists.cnt), self.lists.stride),
+            "terms": TermData(to(self.term_data.f), to(self.term_data.i), self.term_data.p),
+            "acc": to(self.motion.acc), "clock": to(np.zeros(1, GPU_CLOCK)), "counts": to(np.zeros(N_COUNTS, np.int64)),
+            "count": scratch(n_cells + 1, np.int64), "fill": scratch(n_cells + 1, np.int64),
             "part": to(np.zeros((3, self._nb))),
-            "st": to(np.zeros(N_XST)), "si": to(np.zeros(N_XSI, np.int64)),
         }
-        for name in ("X", "U", "X2", "U2"):
-            dev["s" + name] = cuda.device_array((d, max(nf, 1)))
-        dev["sDU"] = cuda.device_array((d + 1, max(nf, 1)))
-        dev["sP"] = cuda.device_array(max(nf, 1))
-        dev["sN"] = cuda.device_array(max(nf, 1))
-        dev["sids"] = cuda.device_array(max(nf, 1), np.int64)
-        dev["skind"] = cuda.device_array(max(nf, 1), np.int8)
-        dev["smoved"] = cuda.device_array(max(nf, 1), np.int8)
-        for name in _MIRRORED:
-            dev[name] = to(h[name])
-        self._dev = dev
-        self._stale.clear()
+        self._stale = False
 
     def download(self) -> None:
-        """The particles' arrays and the state back to the host (the engine's own buffers when read)."""
-        p, dev = self.p, self._dev
-        dev["X"].copy_to_host(p.xt)
-        dev["U"].copy_to_host(p.ut)
-        dev["kind"].copy_to_host(p.kind)
-        dev["N"].copy_to_host(p.number_density)
-        dev["P"].copy_to_host(p.pressure)
-        dev["ids"].copy_to_host(p.ids)
-        self._read_state()
-        self._stale.update(_MIRRORED)
+        """The particles' arrays and the clock back to the host (the engine's own buffers when read)."""
+        df, f = self._dev["f"], self.fields
+        for name in ("x", "u", "kind", "n", "p", "ids"):
+            getattr(df, name).copy_to_host(getattr(f, name))
+        self._read_clock()
+        self._stale = True
 
-    def _read_state(self):
-        st = self._dev["st"].copy_to_host()
-        si = self._dev["si"].copy_to_host()
-        self.st[:] = st[:N_ST]
-        self.si[:] = si[:N_SI]
-        return st, si
+    def _sync_buffers(self) -> None:
+        """The engine's own buffers back to the host (a checkpoint, the particles out)."""
+        if self._dev is None or not self._stale:
+            return
+        df, f, dl = self._dev["f"], self.fields, self._dev["lists"]
+        for name in ("x2", "u2", "xref", "outflag"):
+            getattr(df, name).copy_to_host(getattr(f, name))
+        self.lists = Lists(dl.nbr.copy_to_host(), dl.cnt.copy_to_host(), dl.stride)
+        self._stale = False
 
-    def _put_state(self, t_stop: float = math.inf, dt: float = 0.0, control: dict | None = None) -> None:
-        st = np.zeros(N_XST)
-        st[:N_ST] = self.st
-        st[X_TSTOP] = t_stop
-        st[X_DTGIVEN] = dt
-        si = np.zeros(N_XSI, np.int64)
-        si[:N_SI] = self.si
-        for k, v in (control or {}).items():
-            si[k] = v
-        self._dev["st"].copy_to_device(st)
-        self._dev["si"].copy_to_device(si)
+    def _read_clock(self) -> np.ndarray:
+        c = self._dev["clock"].copy_to_host()
+        for name in CLOCK.names:
+            self.clock[name] = c[name]
+        return c
+
+    def _put_clock(self, t_stop: float = math.inf, dt: float = 0.0, **control) -> None:
+        c = np.zeros(1, GPU_CLOCK)
+        for name in CLOCK.names:
+            c[name] = self.clock[name]
+        c["t_stop"] = t_stop
+        c["dt_given"] = dt
+        for k, v in control.items():
+            c[k] = v
+        self._dev["clock"].copy_to_device(c)
+        self._dev["counts"].copy_to_device(np.zeros(N_COUNTS, np.int64))
+
+    def state_arrays(self) -> dict:
+        self._sync_buffers()
+        return super().state_arrays()
+
+    def restore_state(self, a: dict, stride: int) -> None:
+        super().restore_state(a, stride)
+        self._dev = None  # (uploaded again at the next call, with the restored state)
+
+    def left_domain(self) -> np.ndarray:
+        self._sync_buffers()
+        return super().left_domain()
 
     # -- kernels ----------------------------------------------------------------------------------
-    def _buffers(self, at_x2: bool):
-        d = self._dev
-        return (d["X2"], d["U2"]) if at_x2 else (d["X"], d["U"])
-
     def _rebuild_seq(self, point: int) -> None:
-        """The list rebuild of one point of the step (gated on the device by ``si[C_REB]``)."""
-        k, d, g = self.k, self._dev, self.grid
+        """The list rebuild of one point of the step (gated on the device by the clock's ``reb``)."""
+        k, d, g = self.k, self._dev, self.cell_grid
         at_x2 = point in (POINT_PREDICT, POINT_COLLIDE)
-        Xs = d["X2"] if at_x2 else d["X"]
-        nf, si = self.nf, d["si"]
+        f, grid, clock, counts = d["f"], d["grid"], d["clock"], d["counts"]
+        Xs = f.x2 if at_x2 else f.x
+        nf = self.nf
         bf = blocks(nf)
-        k.sort_clear[blocks(g.n_cells + 1), TPB](d["count"], d["fill"], si)
-        k.sort_count[bf, TPB](Xs, d["kind"], d["lo"], g.inv_h, d["dims"], d["cells"], d["count"], nf, g.n_cells, si)
-        k.sort_scan[1, TPB](d["count"], d["f_start"], si)
-        k.sort_scatter[bf, TPB](d["cells"], d["f_start"], d["fill"], d["tmp"], nf, si)
-        k.sort_rank[bf, TPB](d["cells"], d["f_start"], d["tmp"], d["order"], nf, si)
-        arrays = (d["X"], d["U"], d["X2"], d["U2"], d["DU"], d["P"], d["N"], d["ids"], d["kind"], d["moved"])
-        scratch = (d["sX"], d["sU"], d["sX2"], d["sU2"], d["sDU"], d["sP"], d["sN"], d["sids"], d["skind"],
-                   d["smoved"])
-        k.permute_gather[bf, TPB](d["order"], *arrays, *scratch, nf, si)
-        k.permute_back[bf, TPB](at_x2, *arrays, d["Xref"], *scratch, nf, si)
-        k.build_lists[blocks(self.n_list), TPB](Xs, d["lo"], g.inv_h, d["dims"], d["f_start"], d["w_start"],
-                                                d["w_items"], d["d_start"], d["d_items"], self.stride, d["nbr"],
-                                                d["cnt"], g.n_cells, self.prm, si)
-        k.ctl_rebuild[1, 1](d["f_start"], g.n_cells, self.stride, point, si)
+        k.sort_clear[blocks(g.n_cells + 1), TPB](d["count"], d["fill"], clock)
+        k.sort_count[bf, TPB](Xs, f.kind, grid, d["count"], nf, g.n_cells, clock)
+        k.sort_scan[1, TPB](d["count"], grid.f_start, clock)
+        k.sort_scatter[bf, TPB](grid, d["fill"], nf, clock)
+        k.sort_rank[bf, TPB](grid, nf, clock)
+        k.permute_gather[bf, TPB](grid.order, f, d["scratch"], nf, clock)
+        k.permute_back[bf, TPB](at_x2, f, d["scratch"], nf, clock)
+        k.build_lists[blocks(self.n_list), TPB](Xs, grid, d["lists"], g.n_cells, self.prm, clock, counts)
+        k.ctl_rebuild[1, 1](grid.f_start, g.n_cells, d["lists"].stride, point, clock, counts)
 
     def _stages(self, start: int):
         """The kernels of one step from stage ``start`` (0: the whole step; after a rebuild point,
         the stage that follows it), in the order of ``driver.advance``."""
         k, d, prm = self.k, self._dev, self.prm
-        st, si, part, nb = d["st"], d["si"], d["part"], self._nb
-        nbr, cnt, stride = d["nbr"], d["cnt"], self.stride
-        wf, wi, wp = d["wf"], d["wi"], self.wp
+        f, lists, terms, clock, counts, part, nb = d["f"], d["lists"], d["terms"], d["clock"], d["counts"], d["part"], \
+            self._nb
         bf = blocks(self.nf)
         if start <= 0:
-            k.ctl_begin[1, 1](prm, st, si)
+            k.ctl_begin[1, 1](prm, clock, counts)
             self._rebuild_seq(POINT_START)
-            k.predict[bf, TPB](d["X"], d["U"], d["X2"], d["U2"], d["Xref"], nbr, cnt, stride, prm, st, si, wf, wi, wp,
-                               part)
-            k.ctl_disp[1, TPB](part, nb, prm, st, si, 1)
+            k.predict[bf, TPB](f, lists, prm, clock, terms, part)
+            k.ctl_disp[1, TPB](part, nb, prm, clock)
             self._rebuild_seq(POINT_PREDICT)
         if start <= 1:
-            X2, U2 = d["X2"], d["U2"]
-            k.density[bf, TPB](X2, U2, d["N"], d["P"], d["DU"], d["moved"], nbr, cnt, stride, prm, st, si, wf, wi, wp)
+            k.density[bf, TPB](f, lists, prm, clock, terms, counts)
             if self._dynamic:
-                k.pressure_max[bf, TPB](d["P"], si, part)
-                k.ctl_pmax[1, TPB](part, nb, st, si)
-                k.collide[bf, TPB](X2, U2, d["P"], d["DU"], d["moved"], nbr, cnt, stride, prm, st, si)
-            k.apply_collisions[bf, TPB](X2, U2, d["Xref"], d["DU"], d["moved"], st, si, part)
-            k.ctl_collide[1, TPB](part, nb, prm, st, si)
+                k.pressure_max[bf, TPB](f, clock, part)
+                k.ctl_pmax[1, TPB](part, nb, clock, counts)
+                k.collide[bf, TPB](f, lists, prm, clock, counts)
+            k.apply_collisions[bf, TPB](f, clock, counts, part)
+            k.ctl_collide[1, TPB](part, nb, prm, clock, counts)
             self._rebuild_seq(POINT_COLLIDE)
         if start <= 2:
-            X2, U2 = d["X2"], d["U2"]
-            k.density_rows[bf, TPB](X2, U2, d["N"], d["P"], d["DU"], d["moved"], nbr, cnt, stride, prm, st, si, wf, wi,
-                                    wp)
-            k.walls[blocks(self.n_list - self.nf), TPB](X2, d["P"], nbr, cnt, stride, prm, d["acc"], si)
+            k.density_rows[bf, TPB](f, lists, prm, clock, terms)
+            k.walls[blocks(self.n_list - self.nf), TPB](f, lists, prm, d["acc"], clock)
             if self._smooth:
-                k.smooth[bf, TPB](X2, d["P"], d["PS"], nbr, cnt, stride, prm, si)
-                k.copy_smoothed[bf, TPB](d["P"], d["PS"], si)
+                k.smooth[bf, TPB](f, lists, prm, clock)
+                k.copy_smoothed[bf, TPB](f, clock)
             if self._pmin:
-                k.pmin[blocks(self.n_list), TPB](X2, d["P"], d["Pmin"], nbr, cnt, stride, prm, si)
-            k.correct[bf, TPB](X2, U2, d["X"], d["U"], d["Xref"], d["outflag"], d["ids"], d["P"], d["Pmin"], nbr, cnt,
-                               stride, prm, st, si, wf, wi, wp, part)
+                k.pmin[blocks(self.n_list), TPB](f, lists, prm, clock)
+            k.correct[bf, TPB](f, lists, prm, clock, terms, counts, part)
             if self._continuity:
-                k.commit_density[bf, TPB](d["N"], d["DU"], st, si)
-            k.ctl_correct[1, TPB](part, nb, st, si)
+                k.commit_density[bf, TPB](f, clock)
+            k.ctl_correct[1, TPB](part, nb, clock)
             if self._shifting:
-                k.shift_sums_k[bf, TPB](d["X"], d["DU"], nbr, cnt, stride, prm, si)
-                k.shift_apply[bf, TPB](d["X"], d["Xref"], d["N"], d["DU"], prm, si, part)
-            k.ctl_end[1, TPB](part, nb, self._shifting, prm, st, si)
-            k.mark_out[bf, TPB](d["kind"], d["N"], d["P"], d["outflag"], si)
+                k.shift_sums_k[bf, TPB](f, lists, prm, clock, counts)
+                k.shift_apply[bf, TPB](f, prm, clock, counts, part)
+            k.ctl_end[1, TPB](part, nb, self._shifting, prm, clock, counts)
+            k.mark_out[bf, TPB](f, clock)
             self._rebuild_seq(POINT_END)
 
-    def _grow(self, si) -> None:
+    def _grow(self) -> None:
         """A row outgrew the stride: a larger one (``Engine.rebuild``'s rule), new empty lists."""
-        longest = int(si[C_LONGEST])
-        self.stride = max(int(1.2 * longest) + 8, self.stride + 8)
-        nbr = np.zeros(self.n_list * self.stride, np.int32)
-        self._host["nbr"] = nbr
-        self._dev["nbr"] = cuda.to_device(nbr)
-        self._stale.discard("nbr")
+        longest = int(self._dev["counts"].copy_to_host()[LONGEST])
+        stride = max(int(1.2 * longest) + 8, self._dev["lists"].stride + 8)
+        self._new_lists(stride)
+        self._dev["lists"] = Lists(cuda.to_device(self.lists.nbr), self._dev["lists"].cnt, stride)
 
-    def _regrow(self, st, si) -> int:
+    def _regrow(self, c) -> int:
         """After ``HALT_REBUILD``: grow the stride and rebuild at the point that halted until the
         rows fit; returns that point (the step then resumes after it)."""
-        point = int(si[C_POINT])
+        point = int(c["point"][0])
         while True:
-            self._grow(si)
-            si[C_HALT] = 0
-            si[C_POINT] = 0
-            si[C_LONGEST] = 0
-            self._dev["si"].copy_to_device(si)
+            self._grow()
+            c["halt"] = 0
+            c["point"] = 0
+            self._dev["clock"].copy_to_device(c)
+            self._dev["counts"].copy_to_device(np.zeros(N_COUNTS, np.int64))
             self._rebuild_seq(point)
-            si = self._dev["si"].copy_to_host()
-            if si[C_HALT] != HALT_REBUILD:
+            c = self._dev["clock"].copy_to_host()
+            if c["halt"][0] != HALT_REBUILD:
                 return point
 
     # -- running ----------------------------------------------------------------------------------
     def rebuild(self, early: bool = False) -> None:
         """Re-sort the fluid by cell and rebuild the lists at the current positions, on the GPU."""
         self._ensure_device()
-        self._put_state(control={C_REB: 1, C_EARLY: int(early)})
-        point = POINT_START if self.si[J_PHASE] == 0 else POINT_PREDICT
+        self._put_clock(reb=1, reb_early=int(early))
+        point = POINT_PREDICT if self._at_x2() else POINT_START
         self._rebuild_seq(point)
-        st, si = self._read_state()
-        if si[C_HALT] == HALT_REBUILD:
-            self._regrow(st, si)
+        c = self._read_clock()
+        if c["halt"][0] == HALT_REBUILD:
+            self._regrow(c)
         self.download()
         self.lists_valid = True
 
     def advance(self, t_stop: float = math.inf, max_steps: int = 2**62, dt: float = 0.0, max_phases: int = 0) -> int:
         """Run steps on the GPU until ``t_stop``, ``max_steps`` steps or a stop; returns the reason
-        (``driver.REASONS``), the state copied back (``Engine.advance``)."""
+        (``control.REASONS``), the state copied back (``Engine.advance``)."""
         if max_phases:
             raise NotImplementedError("max_phases: CPU engine only")
         self._ensure_device()
         if not self.lists_valid:
             self.rebuild()
-        self._put_state(float(t_stop), float(dt))
-        s0 = int(self.si[J_STEPS])
+        self._put_clock(float(t_stop), float(dt))
+        s0 = self.steps
         done = 0
-        t, last_dt = float(self.st[S_T]), float(self.st[S_DT])
+        t, last_dt = self.t, self.dt
         reason = STOP
         while done < max_steps:
             n = min(self.sync_every, max_steps - done)
@@ -275,16 +257,14 @@ class GpuEngine(Engine):
                 n = max(1, min(n, int((t_stop - t) / last_dt) + 2))
             for _ in range(n):
                 self._stages(0)
-            st = self._dev["st"].copy_to_host()
-            si = self._dev["si"].copy_to_host()
-            while si[C_HALT] == HALT_REBUILD:  # a row outgrew the stride: grow it, finish the step
-                point = self._regrow(st, si)
+            c = self._dev["clock"].copy_to_host()
+            while c["halt"][0] == HALT_REBUILD:  # a row outgrew the stride: grow it, finish the step
+                point = self._regrow(c)
                 self._resume({POINT_START: 0.5, POINT_PREDICT: 1, POINT_COLLIDE: 2, POINT_END: 3}[point])
-                st = self._dev["st"].copy_to_host()
-                si = self._dev["si"].copy_to_host()
-            done = int(si[J_STEPS]) - s0
-            t, last_dt = float(st[S_T]), float(st[S_DT])
-            halt = int(si[C_HALT])
+                c = self._dev["clock"].copy_to_host()
+            done = int(c["steps"][0]) - s0
+            t, last_dt = float(c["t"][0]), float(c["dt"][0])
+            halt = int(c["halt"][0])
             if halt:
                 reason = {HALT_STOP: STOP, HALT_UNSTABLE: UNSTABLE, HALT_LEFT: LEFT_DOMAIN}[halt]
                 break
@@ -296,17 +276,12 @@ class GpuEngine(Engine):
         after the predictor's (1), after the collisions' (2); after the end's (3) the step is done."""
         if stage == 0.5:
             k, d, prm = self.k, self._dev, self.prm
-            k.predict[blocks(self.nf), TPB](d["X"], d["U"], d["X2"], d["U2"], d["Xref"], d["nbr"], d["cnt"],
-                                            self.stride, prm, d["st"], d["si"], d["wf"], d["wi"], self.wp, d["part"])
-            k.ctl_disp[1, TPB](d["part"], self._nb, prm, d["st"], d["si"], 1)
+            k.predict[blocks(self.nf), TPB](d["f"], d["lists"], prm, d["clock"], d["terms"], d["part"])
+            k.ctl_disp[1, TPB](d["part"], self._nb, prm, d["clock"])
             self._rebuild_seq(POINT_PREDICT)
             stage = 1
         if stage < 3:
             self._stages(stage)
-
-    @property
-    def t(self) -> float:
-        return float(self.st[S_T])
 
     def number_density(self) -> np.ndarray:
         """The summation number density of the fluid at the current positions (``Engine``), on the GPU."""
@@ -314,17 +289,13 @@ class GpuEngine(Engine):
         if not self.lists_valid:
             self.rebuild()
         d = self._dev
-        n_act = int(self.si[J_NACT])
-        X, U = self._buffers(self.si[J_PHASE] != 0)
+        n_act = self.n_act
+        f = d["f"]
+        if not self._at_x2():  # (the pass reads the second buffer)
+            f = f._replace(x=f.x2, u=f.u2, x2=f.x, u2=f.u)
         N = cuda.to_device(np.zeros(self.n))
-        P = cuda.to_device(self.p.pressure.copy())
-        DU = cuda.to_device(np.zeros_like(self.DU))
-        moved = cuda.to_device(np.zeros_like(self.moved))
+        f = f._replace(n=N, p=cuda.to_device(self.p.pressure.copy()), du=cuda.to_device(np.zeros_like(self.fields.du)),
+                       moved=cuda.to_device(np.zeros_like(self.fields.moved)))
         prm = self.prm._replace(density_model=DENSITY_SUMMATION)
-        self.k.density_all[blocks(n_act), TPB](X, U, N, P, DU, moved, d["nbr"], d["cnt"], self.stride, prm, n_act,
-                                               d["wf"], d["wi"], self.wp)
+        self.k.density_all[blocks(n_act), TPB](f, d["lists"], prm, n_act, d["terms"])
         return N.copy_to_host()[: self.nf]
-
-
-for _name in _MIRRORED:
-    setattr(GpuEngine, _name, _mirrored(_name))

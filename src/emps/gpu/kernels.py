@@ -3,20 +3,24 @@
 Each kernel is a thin loop body around the *same* per-particle functions as the CPU passes
 (``passes._predict_one``, ``_density_one``, ``_wall_one``, ``_collide_one``, ``_correct_one``;
 ``physics.pairs.smoothed_pressure``; ``physics.operators.minimum_row``;
-``physics.density.offset_sums``; ``neighbours.celllists.cell_of`` and ``_build_row``), turned
-into device functions from their Python source by ``emps.gpu.shared.device``. Gather-style, as
-on the CPU: thread i writes only particle i's entries. The reductions of a step (largest move,
-largest speed, largest pressure) are exact maxima, reduced per block in shared memory into
-``part`` and then by a one-block *control kernel*; the counts (colliding particles, non-finite
-speeds, particles out) are integer atomics (their order does not matter). No floating-point
-atomics: the results do not depend on the thread schedule.
+``physics.density.offset_sums``; ``neighbours.celllists.cell_of`` and ``_build_row``) and the
+*same* step control (``emps.stepper.control``: ``begin_step``, ``after_predict``,
+``after_collisions``, ``end_step``, ``too_far``, ``rebuild_due``), turned into device functions
+from their Python source by ``emps.gpu.shared.device``. They take the step's state by name, as the
+CPU passes do (``emps.stepper.state``: ``Fields``, ``Lists``, ``Grid`` of device arrays; the wall
+model's ``TermData``). Gather-style, as on the CPU: thread i writes only particle i's entries. The
+reductions of a step (largest move, largest speed, largest pressure) are exact maxima, reduced per
+block in shared memory into ``part`` and then by a one-block *control kernel*; the counts
+(colliding particles, non-finite speeds, particles out, the longest list row) are integer atomics
+into ``counts`` (``HITS``, ``BAD``, ``OUT``, ``LONGEST``; their order does not matter). No
+floating-point atomics: the results do not depend on the thread schedule.
 
-Control on the device, so that the host launches whole steps without waiting for them: the
-state arrays ``st`` / ``si`` hold the CPU driver's ``S_*`` / ``J_*`` entries (``emps.stepper.driver``)
-and, after them, the control entries ``X_*`` / ``C_*`` below. The control kernels take the
-driver's decisions (the time step, whether to rebuild the lists, stop, unstable, particles out)
-and write them there; every kernel returns at once while ``si[C_HALT]`` is set, so that the host
-may launch more steps than are done and read the outcome once in a while (``emps.gpu.engine``).
+Control on the device, so that the host launches whole steps without waiting for them: the clock is
+the CPU's (``CLOCK``) with the control fields of ``GPU_CLOCK`` after it (the stop time, a forced
+dt, the step's maxima, a rebuild request, ``halt``). The control kernels take the driver's
+decisions with the shared control functions and write them there; every kernel returns at once
+while ``halt`` is set, so that the host may launch more steps than are done and read the outcome
+once in a while (``emps.gpu.engine``).
 
 Kernels are made per dimension ``D`` (``build``; a closure constant, so only that branch of the
 row functions is compiled) and per wall model (only the multi-layer particle wall, code 0, whose
@@ -25,7 +29,6 @@ terms are all zero: its hooks are bound to its own term functions).
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 from types import SimpleNamespace
 
@@ -35,29 +38,38 @@ from numba import cuda, float64
 from emps.gpu.shared import device, simulated
 from emps.neighbours.celllists import _build_row, cell_of
 from emps.particles import OUT
-from emps.physics.density import DENSITY_CONTINUITY
+from emps.physics.density import DENSITY_CONTINUITY, offset_sums
 from emps.physics.operators import minimum_row
 from emps.physics.pairs import smoothed_pressure
-from emps.physics.density import offset_sums
 from emps.stepper import passes
-from emps.stepper.driver import (J_BUILDS, J_CLAMPED, J_EARLY, J_FULL, J_NACT, J_NMOVED, J_NOUT, J_PHASE, J_SINCE,
-                                 J_STEPS, LEFT_DOMAIN, N_SI, N_ST, REBUILD, S_DISP, S_DT, S_DTMAX, S_DTMIN, S_T,
-                                 S_UMAX, STOP, UNSTABLE, time_step)
+from emps.stepper.control import (LEFT_DOMAIN, REBUILD, STOP, UNSTABLE, after_collisions, after_predict, begin_step,
+                                  end_step, rebuild_due, too_far)
+from emps.stepper.state import CLOCK
 from emps.walls import WALL_TERMS
 
 #: threads per block (a power of two: the block reductions halve it); few in the simulator, which
 #: runs every thread of a block as a Python thread
 TPB = 16 if simulated() else 128
 
-# control entries after the driver's state: floats (st)
-X_TSTOP, X_DTGIVEN, X_PMAX, X_DMAX, X_VMAX = range(N_ST, N_ST + 5)
-N_XST = N_ST + 5
-# ints (si)
-C_HALT, C_POINT, C_REB, C_EARLY, C_HITS, C_BAD, C_OUT, C_LONGEST, C_STOPNEXT, C_MARKOUT = range(N_SI, N_SI + 10)
-N_XSI = N_SI + 10
-#: ``si[C_HALT]`` is 0 while running, else 1 + the reason (``driver.REASONS``)
+#: the GPU's clock: the CPU's, then the control fields
+GPU_CLOCK = np.dtype(CLOCK.descr + [
+    ("t_stop", np.float64),  # s, run to this time
+    ("dt_given", np.float64),  # s, a forced time step (0: the rule)
+    ("pmax", np.float64),  # Pa, the step's largest fluid pressure (dynamic collision)
+    ("dmax", np.float64),  # m^2, the corrector's largest squared move since the build
+    ("vmax", np.float64),  # m/s, the corrector's largest speed
+    ("halt", np.int64),  # 0 while running, else 1 + the reason (``control.REASONS``)
+    ("point", np.int64),  # the rebuild point that halted (a row past the stride)
+    ("reb", np.int64),  # 1: rebuild the lists at the next rebuild point
+    ("reb_early", np.int64),  # 1: that rebuild is an early one
+    ("stop_next", np.int64),  # 1: the step landed on t_stop; halt at the next start
+    ("mark_out", np.int64),  # 1: the particles out of the domain become OUT
+])
+#: the integer atomics (``counts``)
+HITS, BAD, OUT_COUNT, LONGEST = range(4)
+N_COUNTS = 4
 HALT_STOP, HALT_REBUILD, HALT_LEFT, HALT_UNSTABLE = STOP + 1, REBUILD + 1, LEFT_DOMAIN + 1, UNSTABLE + 1
-#: rebuild points of a step (``si[C_POINT]`` when a list row outgrew the stride): where the driver
+#: rebuild points of a step (``point`` when a list row outgrew the stride): where the driver
 #: may rebuild: at the step's start (x^k), after the predictor (x*), after the collisions (x**),
 #: at the step's end (x^{k+1})
 POINT_START, POINT_PREDICT, POINT_COLLIDE, POINT_END = range(4)
@@ -144,125 +156,110 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
     shift_sums = device(offset_sums)
     cell = device(cell_of)
     build_row = device(_build_row)
-    dt_rule = device(time_step)
+    begin = device(begin_step)
+    predicted = device(after_predict)
+    collided = device(after_collisions)
+    end = device(end_step)
+    far = device(too_far)
+    due = device(rebuild_due)
     before = set(locals()) | {"before"}
 
     # -- control ------------------------------------------------------------------------------------
     @cuda.jit
-    def ctl_begin(prm, st, si):
+    def ctl_begin(prm, clock, counts):
         """Start of a step: stop after a step that landed on t_stop; the scheduled rebuild; dt."""
-        if cuda.grid(1) != 0 or si[C_HALT] != 0:
+        c = clock[0]
+        if cuda.grid(1) != 0 or c["halt"] != 0:
             return
-        if si[C_STOPNEXT] != 0:
-            si[C_HALT] = HALT_STOP
+        if c["stop_next"] != 0:
+            c["halt"] = HALT_STOP
             return
-        si[C_HITS] = 0
-        si[C_BAD] = 0
-        si[C_OUT] = 0
-        if si[J_SINCE] >= prm.interval:
-            si[C_REB] = 1
-            si[C_EARLY] = 0
-        t = st[S_T]
-        t_stop = st[X_TSTOP]
-        dt = st[X_DTGIVEN] if st[X_DTGIVEN] > 0.0 else dt_rule(prm, st[S_UMAX])
-        clamped = t + dt >= t_stop * (1 - 1e-12)
-        if clamped:
-            dt = t_stop - t
-        st[S_DT] = dt
-        si[J_CLAMPED] = 1 if clamped else 0
-        si[J_PHASE] = 0
+        counts[HITS] = 0
+        counts[BAD] = 0
+        counts[OUT_COUNT] = 0
+        if due(prm, c):
+            c["reb"] = 1
+            c["reb_early"] = 0
+        begin(prm, c, c["t_stop"], c["dt_given"])
+        c["phase"] = 0
 
     @cuda.jit
-    def ctl_disp(part, nb, prm, st, si, phase):
+    def ctl_disp(part, nb, prm, clock):
         """After the predictor: an early rebuild at x* if a particle moved more than skin/2."""
         sh = cuda.shared.array(TPB, float64)
         m = partial_max(sh, part, 0, nb)
-        if cuda.threadIdx.x == 0 and si[C_HALT] == 0:
-            si[J_PHASE] = phase
-            if m > prm.half_skin * prm.half_skin:
-                si[C_REB] = 1
-                si[C_EARLY] = 1
+        c = clock[0]
+        if cuda.threadIdx.x == 0 and c["halt"] == 0:
+            if predicted(prm, c, m):
+                c["reb"] = 1
+                c["reb_early"] = 1
 
     @cuda.jit
-    def ctl_pmax(part, nb, st, si):
+    def ctl_pmax(part, nb, clock, counts):
         """Dynamic collision: the largest fluid pressure of the step; the collision pass recounts."""
         sh = cuda.shared.array(TPB, float64)
         m = partial_max(sh, part, 0, nb)
-        if cuda.threadIdx.x == 0 and si[C_HALT] == 0:
-            st[X_PMAX] = m
-            si[C_HITS] = 0
+        c = clock[0]
+        if cuda.threadIdx.x == 0 and c["halt"] == 0:
+            c["pmax"] = m
+            counts[HITS] = 0
 
     @cuda.jit
-    def ctl_collide(part, nb, prm, st, si):
+    def ctl_collide(part, nb, prm, clock, counts):
         """After the collisions moved particles: how many; a full rebuild at x** if far."""
         sh = cuda.shared.array(TPB, float64)
         m = partial_max(sh, part, 0, nb)
-        if cuda.threadIdx.x == 0 and si[C_HALT] == 0:
-            si[J_NMOVED] = si[C_HITS]
-            si[J_PHASE] = 3
-            if si[C_HITS] > 0:
-                si[J_PHASE] = 2
-                if m > prm.half_skin * prm.half_skin:
-                    si[J_FULL] = 1
-                    si[C_REB] = 1
-                    si[C_EARLY] = 1
+        c = clock[0]
+        if cuda.threadIdx.x == 0 and c["halt"] == 0:
+            if collided(prm, c, counts[HITS], m):
+                c["reb"] = 1
+                c["reb_early"] = 1
 
     @cuda.jit
-    def ctl_correct(part, nb, st, si):
+    def ctl_correct(part, nb, clock):
         """After the corrector: the largest speed and move."""
         sh = cuda.shared.array(TPB, float64)
         v = partial_max(sh, part, 0, nb)
         d = partial_max(sh, part, 1, nb)
-        if cuda.threadIdx.x == 0 and si[C_HALT] == 0:
-            st[X_VMAX] = v
-            st[X_DMAX] = d
+        c = clock[0]
+        if cuda.threadIdx.x == 0 and c["halt"] == 0:
+            c["vmax"] = v
+            c["dmax"] = d
 
     @cuda.jit
-    def ctl_end(part, nb, shifting, prm, st, si):
-        """End of a step (``driver.advance``, phase 3): the clock, the largest speed, unstable,
-        particles out, the early rebuild at x^{k+1}, the stop at t_stop."""
+    def ctl_end(part, nb, shifting, prm, clock, counts):
+        """End of a step (``control.end_step``): the clock, unstable, particles out, the early
+        rebuild at x^{k+1}, the stop at t_stop."""
         sh = cuda.shared.array(TPB, float64)
         s = partial_max(sh, part, 2, nb)
-        if cuda.threadIdx.x != 0 or si[C_HALT] != 0:
+        c = clock[0]
+        if cuda.threadIdx.x != 0 or c["halt"] != 0:
             return
-        dmax = st[X_DMAX]
-        out = si[C_OUT]
+        dmax = c["dmax"]
+        out = counts[OUT_COUNT]
         if shifting and out == 0:
             dmax = dmax if dmax > s else s
-        umax = st[X_VMAX] if si[C_BAD] == 0 else math.nan
-        st[S_UMAX] = umax
-        dt = st[S_DT]
-        clamped = si[J_CLAMPED] != 0
-        if clamped:
-            st[S_T] = st[X_TSTOP]
-        else:
-            st[S_T] += dt
-            st[S_DTMIN] = min(st[S_DTMIN], dt)
-        si[J_STEPS] += 1
-        si[J_SINCE] += 1
-        st[S_DTMAX] = max(st[S_DTMAX], dt)
-        st[S_DISP] = dmax
-        si[J_PHASE] = 0
-        si[J_FULL] = 0
-        si[J_NOUT] = out
-        if not (umax <= prm.max_velocity):
-            si[C_HALT] = HALT_UNSTABLE
+        e = end(prm, c, c["t_stop"], c["vmax"], counts[BAD], dmax, out)
+        if e == UNSTABLE:
+            c["halt"] = HALT_UNSTABLE
             return
-        if out > 0:
-            si[C_MARKOUT] = 1
-            si[C_HALT] = HALT_LEFT
+        if e == LEFT_DOMAIN:
+            c["mark_out"] = 1
+            c["halt"] = HALT_LEFT
             return
-        if dmax > prm.half_skin * prm.half_skin:
-            si[C_REB] = 1
-            si[C_EARLY] = 1
-        if clamped:
-            si[C_STOPNEXT] = 1
+        if far(prm, dmax):
+            c["reb"] = 1
+            c["reb_early"] = 1
+        if c["clamped"]:
+            c["stop_next"] = 1
 
     @cuda.jit
-    def mark_out(kind, N, P, outflag, si):
+    def mark_out(f, clock):
         """Particles outside the domain become OUT (``driver.advance``)."""
+        kind, N, P, outflag = f.kind, f.n, f.p, f.outflag
         i = cuda.grid(1)
-        if si[C_MARKOUT] == 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["mark_out"] == 0 or i >= c["n_act"]:
             return
         if outflag[i]:
             kind[i] = OUT
@@ -271,99 +268,117 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
 
     # -- 1. predict ---------------------------------------------------------------------------------
     @cuda.jit
-    def predict(X, U, X2, U2, Xref, nbr, cnt, stride, prm, st, si, wf, wi, wp, part):
+    def predict(f, lists, prm, clock, terms, part):
         sh = cuda.shared.array(TPB, float64)
         i = cuda.grid(1)
+        c = clock[0]
         v = 0.0
-        if si[C_HALT] == 0 and i < si[J_NACT]:
-            v = predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, st[S_DT], wf, wi, wp)
+        if c["halt"] == 0 and i < c["n_act"]:
+            v = predict_one(D, W, i, f.x, f.u, f.x2, f.u2, f.xref, lists.nbr, lists.cnt, lists.stride, prm, c["dt"],
+                            terms.f, terms.i, terms.p)
         m = block_max(sh, v)
         if cuda.threadIdx.x == 0:
             part[0, cuda.blockIdx.x] = m
 
     # -- 2. density, pressure, collisions -------------------------------------------------------------
     @cuda.jit
-    def density(X, U, N, P, DU, moved, nbr, cnt, stride, prm, st, si, wf, wi, wp):
+    def density(f, lists, prm, clock, terms, counts):
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["halt"] != 0 or i >= c["n_act"]:
             return
-        if density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, st[S_DT], wf, wi, wp, True):
-            cuda.atomic.add(si, C_HITS, 1)
+        if density_one(D, W, i, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, prm, c["dt"],
+                       terms.f, terms.i, terms.p, True):
+            cuda.atomic.add(counts, HITS, 1)
 
     @cuda.jit
-    def pressure_max(P, si, part):
+    def pressure_max(f, clock, part):
+        P = f.p
         sh = cuda.shared.array(TPB, float64)
         i = cuda.grid(1)
+        c = clock[0]
         v = 0.0
-        if si[C_HALT] == 0 and i < si[J_NACT]:
+        if c["halt"] == 0 and i < c["n_act"]:
             v = P[i] if P[i] > 0.0 else 0.0
         m = block_max(sh, v)
         if cuda.threadIdx.x == 0:
             part[0, cuda.blockIdx.x] = m
 
     @cuda.jit
-    def collide(X, U, P, DU, moved, nbr, cnt, stride, prm, st, si):
+    def collide(f, lists, prm, clock, counts):
         """``passes.collide``: the dynamic collision after the density pass."""
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["halt"] != 0 or i >= c["n_act"]:
             return
-        if collide_one(D, i, X, U, P, DU, moved, nbr, cnt, stride, prm, st[S_DT], st[X_PMAX]):
-            cuda.atomic.add(si, C_HITS, 1)
+        if collide_one(D, i, f.x2, f.u2, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, prm, c["dt"],
+                       c["pmax"]):
+            cuda.atomic.add(counts, HITS, 1)
 
     @cuda.jit
-    def apply_collisions(X2, U2, Xref, DU, moved, st, si, part):
+    def apply_collisions(f, clock, counts, part):
         """``driver._apply_collisions``: x** = x* + dt du, u** = u* + du of the colliding particles."""
+        X2, U2, Xref, DU, moved = f.x2, f.u2, f.xref, f.du, f.moved
         sh = cuda.shared.array(TPB, float64)
         i = cuda.grid(1)
+        c = clock[0]
         v = 0.0
-        if si[C_HALT] == 0 and si[C_HITS] > 0 and i < si[J_NACT] and moved[i]:
-            dt = st[S_DT]
-            for c in range(D):
-                X2[c, i] += dt * DU[c, i]
-                U2[c, i] += DU[c, i]
-                dx = X2[c, i] - Xref[c, i]
+        if c["halt"] == 0 and counts[HITS] > 0 and i < c["n_act"] and moved[i]:
+            dt = c["dt"]
+            for k in range(D):
+                X2[k, i] += dt * DU[k, i]
+                U2[k, i] += DU[k, i]
+                dx = X2[k, i] - Xref[k, i]
                 v += dx * dx
         m = block_max(sh, v)
         if cuda.threadIdx.x == 0:
             part[0, cuda.blockIdx.x] = m
 
     @cuda.jit
-    def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, prm, st, si, wf, wi, wp):
+    def density_rows(f, lists, prm, clock, terms):
         """n and P (no collision) of the rows a collision changed: the moved particles and the
         fluid that lists one (the lists are symmetric: ``driver._affected_rows``), or all rows
         after a full rebuild."""
+        moved = f.moved
+        nbr, cnt, stride = lists.nbr, lists.cnt, lists.stride
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or si[J_NMOVED] == 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["halt"] != 0 or c["n_moved"] == 0 or i >= c["n_act"]:
             return
-        aff = si[J_FULL] != 0 or moved[i] != 0
+        aff = c["full"] != 0 or moved[i] != 0
         if not aff:
             for q in range(i * stride, i * stride + cnt[0, i]):
                 if moved[nbr[q]]:
                     aff = True
                     break
         if aff:
-            density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, st[S_DT], wf, wi, wp, False)
+            density_one(D, W, i, f.x2, f.u2, f.n, f.p, f.du, moved, nbr, cnt, stride, prm, c["dt"], terms.f, terms.i,
+                        terms.p, False)
 
     @cuda.jit
-    def density_all(X, U, N, P, DU, moved, nbr, cnt, stride, prm, n_rows, wf, wi, wp):
-        """n and P of the rows ``i < n_rows`` (``Engine.number_density``), at dt = 0."""
+    def density_all(f, lists, prm, n_rows, terms):
+        """n and P of the rows ``i < n_rows`` at ``f.x2`` (``Engine.number_density``), at dt = 0."""
         i = cuda.grid(1)
         if i < n_rows:
-            density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, 0.0, wf, wi, wp, False)
+            density_one(D, W, i, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, prm, 0.0,
+                        terms.f, terms.i, terms.p, False)
 
     # -- 3. wall pressures, smoothing, neighbourhood minimum --------------------------------------------
     @cuda.jit
-    def walls(X, P, nbr, cnt, stride, prm, acc, si):
+    def walls(f, lists, prm, acc, clock):
         r = cuda.grid(1)
         i = prm.n_fluid + r
-        if si[C_HALT] != 0 or i >= prm.n_list:
+        if clock[0]["halt"] != 0 or i >= prm.n_list:
             return
-        wall_one(D, i, X, P, nbr, cnt, stride, prm, acc)
+        wall_one(D, i, f.x2, f.p, lists.nbr, lists.cnt, lists.stride, prm, acc)
 
     @cuda.jit
-    def smooth(X, P, PS, nbr, cnt, stride, prm, si):
+    def smooth(f, lists, prm, clock):
+        X, P, PS = f.x2, f.p, f.ps
+        nbr, cnt, stride = lists.nbr, lists.cnt, lists.stride
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["halt"] != 0 or i >= c["n_act"]:
             return
         re = prm.re_gradient
         a = i * stride
@@ -371,18 +386,23 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
                          prm.floor, prm.smoothing)
 
     @cuda.jit
-    def copy_smoothed(P, PS, si):
+    def copy_smoothed(f, clock):
+        P, PS = f.p, f.ps
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["halt"] != 0 or i >= c["n_act"]:
             return
         P[i] = PS[i]
 
     @cuda.jit
-    def pmin(X, P, Pmin, nbr, cnt, stride, prm, si):
+    def pmin(f, lists, prm, clock):
+        X, P, Pmin = f.x2, f.p, f.pmin
+        nbr, cnt, stride = lists.nbr, lists.cnt, lists.stride
         r = cuda.grid(1)
-        n_act = si[J_NACT]
+        c = clock[0]
+        n_act = c["n_act"]
         nf, n_list = prm.n_fluid, prm.n_list
-        if si[C_HALT] != 0 or r >= n_act + n_list - nf:
+        if c["halt"] != 0 or r >= n_act + n_list - nf:
             return
         i = r if r < n_act else nf + r - n_act
         re = prm.re_gradient
@@ -390,18 +410,19 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
 
     # -- 4. correct -----------------------------------------------------------------------------------
     @cuda.jit
-    def correct(X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, st, si, wf, wi, wp, part):
+    def correct(f, lists, prm, clock, terms, counts, part):
         sh = cuda.shared.array(TPB, float64)
         i = cuda.grid(1)
+        c = clock[0]
         v = 0.0
         d = 0.0
-        if si[C_HALT] == 0 and i < si[J_NACT]:
-            v, d, o = correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm,
-                                  st[S_DT], wf, wi, wp)
+        if c["halt"] == 0 and i < c["n_act"]:
+            v, d, o = correct_one(D, W, i, f.x2, f.u2, f.x, f.u, f.xref, f.outflag, f.ids, f.p, f.pmin, lists.nbr,
+                                  lists.cnt, lists.stride, prm, c["dt"], terms.f, terms.i, terms.p)
             if v != v:
-                cuda.atomic.add(si, C_BAD, 1)
+                cuda.atomic.add(counts, BAD, 1)
             if o:
-                cuda.atomic.add(si, C_OUT, 1)
+                cuda.atomic.add(counts, OUT_COUNT, 1)
         mv = block_max(sh, v)
         md = block_max(sh, d)
         if cuda.threadIdx.x == 0:
@@ -409,35 +430,42 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
             part[1, cuda.blockIdx.x] = md
 
     @cuda.jit
-    def commit_density(N, DU, st, si):
+    def commit_density(f, clock):
+        N, DU = f.n, f.du
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["halt"] != 0 or i >= c["n_act"]:
             return
-        N[i] += st[S_DT] * DU[D, i]
+        N[i] += c["dt"] * DU[D, i]
 
     @cuda.jit
-    def shift_sums_k(X, DU, nbr, cnt, stride, prm, si):
+    def shift_sums_k(f, lists, prm, clock, counts):
         """``passes.shift``, first half: every shift from the unshifted positions."""
+        X, DU = f.x, f.du
+        nbr, cnt, stride = lists.nbr, lists.cnt, lists.stride
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_OUT] != 0 or i >= si[J_NACT]:
+        c = clock[0]
+        if c["halt"] != 0 or counts[OUT_COUNT] != 0 or i >= c["n_act"]:
             return
         re = prm.re_density
         a = i * stride
         s, g0, g1, g2 = shift_sums(D, i, X, nbr, a, a + cnt[2, i], re, re * re, 2)
         keep = s >= prm.n_surface
-        c = -prm.shift_coef
-        DU[0, i] = c * g0 if keep else 0.0
-        DU[1, i] = c * g1 if keep else 0.0
+        k = -prm.shift_coef
+        DU[0, i] = k * g0 if keep else 0.0
+        DU[1, i] = k * g1 if keep else 0.0
         if D > 2:
-            DU[2, i] = c * g2 if keep else 0.0
+            DU[2, i] = k * g2 if keep else 0.0
 
     @cuda.jit
-    def shift_apply(X, Xref, N, DU, prm, si, part):
+    def shift_apply(f, prm, clock, counts, part):
         """``passes.shift``, second half: the shifts applied; the largest move since the build."""
+        X, Xref, N, DU = f.x, f.xref, f.n, f.du
         sh = cuda.shared.array(TPB, float64)
         i = cuda.grid(1)
+        c = clock[0]
         disp = 0.0
-        if si[C_HALT] == 0 and si[C_OUT] == 0 and i < si[J_NACT]:
+        if c["halt"] == 0 and counts[OUT_COUNT] == 0 and i < c["n_act"]:
             dn = 0.0
             for k in range(D):
                 X[k, i] += DU[k, i]
@@ -453,27 +481,31 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
 
     # -- the neighbour lists (emps.neighbours.celllists, driver.resort) ----------------------------------
     @cuda.jit
-    def sort_clear(count, fill, si):
+    def sort_clear(count, fill, clock):
         c = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_REB] == 0 or c >= count.shape[0]:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0 or c >= count.shape[0]:
             return
         count[c] = 0
         fill[c] = 0
 
     @cuda.jit
-    def sort_count(Xs, kind, lo, inv_h, dims, cells, count, nf, n_cells, si):
+    def sort_count(Xs, kind, grid, count, nf, n_cells, clock):
         """The cell of each fluid particle (OUT: the extra last bucket) and each cell's count."""
+        cells = grid.cells
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_REB] == 0 or i >= nf:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0 or i >= nf:
             return
-        c = n_cells if kind[i] == OUT else cell(Xs, i, lo, inv_h, dims)
+        c = n_cells if kind[i] == OUT else cell(Xs, i, grid.lo, grid.inv_h, grid.dims)
         cells[i] = c
         cuda.atomic.add(count, c, 1)
 
     @cuda.jit
-    def sort_scan(count, start, si):
+    def sort_scan(count, start, clock):
         """``start`` = the exclusive prefix sum of ``count`` (one block: each thread a chunk)."""
-        if si[C_HALT] != 0 or si[C_REB] == 0:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0:
             return
         sh = cuda.shared.array(TPB, np.int64)
         t = cuda.threadIdx.x
@@ -488,9 +520,9 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
         cuda.syncthreads()
         if t == 0:  # (TPB partial sums: serial is exact and short)
             run = 0
-            for k in range(TPB):
-                v = sh[k]
-                sh[k] = run
+            for q in range(TPB):
+                v = sh[q]
+                sh[q] = run
                 run += v
         cuda.syncthreads()
         run = sh[t]
@@ -501,21 +533,25 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
             start[n] = run
 
     @cuda.jit
-    def sort_scatter(cells, start, fill, tmp, nf, si):
+    def sort_scatter(grid, fill, nf, clock):
         """Each particle into its bucket, in any order (the rank pass orders each bucket)."""
+        cells, start, tmp = grid.cells, grid.f_start, grid.tmp_i
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_REB] == 0 or i >= nf:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0 or i >= nf:
             return
         c = cells[i]
         tmp[start[c] + cuda.atomic.add(fill, c, 1)] = i
 
     @cuda.jit
-    def sort_rank(cells, start, tmp, order, nf, si):
+    def sort_rank(grid, nf, clock):
         """The stable order (``celllists.sort_fluid``): within its bucket a particle's slot is the
         number of bucket members of lower index, so the order is a function of the positions and
         the previous order only, as on the CPU."""
+        cells, start, tmp, order = grid.cells, grid.f_start, grid.tmp_i, grid.order
         i = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_REB] == 0 or i >= nf:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0 or i >= nf:
             return
         c = cells[i]
         a = start[c]
@@ -527,19 +563,23 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
         order[a + r] = i
 
     @cuda.jit
-    def permute_gather(order, X, U, X2, U2, DU, P, N, ids, kind, moved, sX, sU, sX2, sU2, sDU, sP, sN, sids,
-                       skind, smoved, nf, si):
+    def permute_gather(order, f, sf, nf, clock):
+        """The fluid's arrays in the new order into the scratch fields ``sf``."""
+        X, U, X2, U2, DU, P, N, ids, kind, moved = f.x, f.u, f.x2, f.u2, f.du, f.p, f.n, f.ids, f.kind, f.moved
+        sX, sU, sX2, sU2, sDU, sP, sN = sf.x, sf.u, sf.x2, sf.u2, sf.du, sf.p, sf.n
+        sids, skind, smoved = sf.ids, sf.kind, sf.moved
         s = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_REB] == 0 or s >= nf:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0 or s >= nf:
             return
         o = order[s]
-        for k in range(D):
-            sX[k, s] = X[k, o]
-            sU[k, s] = U[k, o]
-            sX2[k, s] = X2[k, o]
-            sU2[k, s] = U2[k, o]
-        for k in range(D + 1):
-            sDU[k, s] = DU[k, o]
+        for q in range(D):
+            sX[q, s] = X[q, o]
+            sU[q, s] = U[q, o]
+            sX2[q, s] = X2[q, o]
+            sU2[q, s] = U2[q, o]
+        for q in range(D + 1):
+            sDU[q, s] = DU[q, o]
         sP[s] = P[o]
         sN[s] = N[o]
         sids[s] = ids[o]
@@ -547,20 +587,24 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
         smoved[s] = moved[o]
 
     @cuda.jit
-    def permute_back(Xs_is_x2, X, U, X2, U2, DU, P, N, ids, kind, moved, Xref, sX, sU, sX2, sU2, sDU, sP, sN, sids,
-                     skind, smoved, nf, si):
+    def permute_back(at_x2, f, sf, nf, clock):
         """The permuted arrays back in place; x_ref = the stage's positions."""
+        X, U, X2, U2, DU, P, N, ids, kind, moved = f.x, f.u, f.x2, f.u2, f.du, f.p, f.n, f.ids, f.kind, f.moved
+        Xref = f.xref
+        sX, sU, sX2, sU2, sDU, sP, sN = sf.x, sf.u, sf.x2, sf.u2, sf.du, sf.p, sf.n
+        sids, skind, smoved = sf.ids, sf.kind, sf.moved
         s = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_REB] == 0 or s >= nf:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0 or s >= nf:
             return
-        for k in range(D):
-            X[k, s] = sX[k, s]
-            U[k, s] = sU[k, s]
-            X2[k, s] = sX2[k, s]
-            U2[k, s] = sU2[k, s]
-            Xref[k, s] = sX2[k, s] if Xs_is_x2 else sX[k, s]
-        for k in range(D + 1):
-            DU[k, s] = sDU[k, s]
+        for q in range(D):
+            X[q, s] = sX[q, s]
+            U[q, s] = sU[q, s]
+            X2[q, s] = sX2[q, s]
+            U2[q, s] = sU2[q, s]
+            Xref[q, s] = sX2[q, s] if at_x2 else sX[q, s]
+        for q in range(D + 1):
+            DU[q, s] = sDU[q, s]
         P[s] = sP[s]
         N[s] = sN[s]
         ids[s] = sids[s]
@@ -568,11 +612,13 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
         moved[s] = smoved[s]
 
     @cuda.jit
-    def build_lists(Xs, lo, inv_h, dims, f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt, n_cells, prm,
-                    si):
+    def build_lists(Xs, grid, lists, n_cells, prm, clock, counts):
         """``celllists.build_lists``: the rows of the active fluid and the walls; OUT rows empty."""
+        cnt = lists.cnt
+        f_start = grid.f_start
         r = cuda.grid(1)
-        if si[C_HALT] != 0 or si[C_REB] == 0:
+        k = clock[0]
+        if k["halt"] != 0 or k["reb"] == 0:
             return
         nf, n_list = prm.n_fluid, prm.n_list
         n_act = f_start[n_cells]
@@ -584,30 +630,31 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
         if r >= n_act + n_list - nf:
             return
         i = r if r < n_act else nf + r - n_act
-        r2max = prm.r_list * prm.r_list
-        m = build_row(D, i, nf, Xs, lo, inv_h, dims, prm.reach, r2max, f_start, w_start, w_items, d_start, d_items,
-                      stride, nbr, cnt, prm.wall_wall != 0)
-        cuda.atomic.max(si, C_LONGEST, m)
+        m = build_row(D, i, nf, Xs, grid.lo, grid.inv_h, grid.dims, grid.reach, grid.r_list * grid.r_list, f_start,
+                      grid.w_start, grid.w_items, grid.d_start, grid.d_items, lists.stride, lists.nbr, cnt,
+                      prm.wall_wall != 0)
+        cuda.atomic.max(counts, LONGEST, m)
 
     @cuda.jit
-    def ctl_rebuild(f_start, n_cells, stride, point, si):
+    def ctl_rebuild(f_start, n_cells, stride, point, clock, counts):
         """After a rebuild: the counters (``driver.resort``). A row past the stride halts with the
-        request kept (``C_REB``, ``C_EARLY``): the host grows the stride and runs the rebuild again
+        request kept (``reb``, ``reb_early``): the host grows the stride and runs the rebuild again
         (the fluid is sorted already, so the sort keeps its order), then resumes the step."""
-        if cuda.grid(1) != 0 or si[C_HALT] != 0 or si[C_REB] == 0:
+        c = clock[0]
+        if cuda.grid(1) != 0 or c["halt"] != 0 or c["reb"] == 0:
             return
-        si[J_NACT] = f_start[n_cells]
-        if si[C_LONGEST] > stride:  # (the host reads the longest row, grows the stride, resets it)
-            si[C_HALT] = HALT_REBUILD
-            si[C_POINT] = point
+        c["n_act"] = f_start[n_cells]
+        if counts[LONGEST] > stride:  # (the host reads the longest row, grows the stride, resets it)
+            c["halt"] = HALT_REBUILD
+            c["point"] = point
             return
-        si[C_LONGEST] = 0
-        si[J_SINCE] = 0
-        si[J_BUILDS] += 1
-        if si[C_EARLY]:
-            si[J_EARLY] += 1
-        si[C_REB] = 0
-        si[C_EARLY] = 0
+        counts[LONGEST] = 0
+        c["since"] = 0
+        c["builds"] += 1
+        if c["reb_early"]:
+            c["early"] += 1
+        c["reb"] = 0
+        c["reb_early"] = 0
 
     kernels = {k: v for k, v in locals().items() if k not in before}
     return SimpleNamespace(**kernels)

@@ -159,7 +159,8 @@ def _scan_block(D, X, i, ci, dims, reach, r2max, start, items, use_items, nbr, b
 def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt,
                wall_wall):
     """Row i's list: fluid, then wall, then dummy neighbours within ``sqrt(r2max)`` (m), segment ends
-    in ``cnt[0:3, i]``; wall rows skip dummies (and walls unless ``wall_wall``). Returns the row length."""
+    in ``cnt[0:3, i]``; wall rows skip dummies (and walls unless ``wall_wall``). Returns the row length.
+    (Arrays, not the records: it runs inside a parallel loop, ``emps.stepper.state``.)"""
     ci = cell_of(X, i, lo, inv_h, dims)
     m = 0
     for c in range(3):  # fluid, wall, dummy neighbours (one inlined scan: smaller code, faster compile)
@@ -176,13 +177,10 @@ def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_i
 
 
 @njit(parallel=True, cache=True)
-def build_lists(D, X, n_act, nf, n_list, lo, inv_h, dims, reach, r_list,
-                f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt, wall_wall):
-    """Fill the padded lists of the active fluid rows ``i < n_act`` and the wall rows
-    ``nf <= i < n_list`` (OUT rows ``n_act <= i < nf`` get empty lists); wall rows get their wall
-    neighbours only if ``wall_wall`` (the neighbourhood minimum of P needs them). ``D`` is the
-    dimension (a compile-time constant of the caller). Returns the longest row; if it exceeds
-    ``stride`` the lists are incomplete and must be rebuilt with a larger stride."""
+def _build_lists_loop(D, X, n_act, nf, n_list, lo, inv_h, dims, reach, r_list, f_start, w_start, w_items, d_start,
+                      d_items, stride, nbr, cnt, wall_wall):
+    """``build_lists``' parallel loop, on the arrays themselves (``emps.stepper.passes``: a parallel
+    loop takes no record it writes through)."""
     r2max = r_list * r_list
     n_rows = n_act + (n_list - nf)
     longest = 0
@@ -196,6 +194,19 @@ def build_lists(D, X, n_act, nf, n_list, lo, inv_h, dims, reach, r_list,
         cnt[1, i] = 0
         cnt[2, i] = 0
     return longest
+
+
+@njit(inline="always", cache=True)
+def build_lists(D, X, n_act, nf, n_list, grid, lists, wall_wall):
+    """Fill the padded lists (``lists``, a ``stepper.state.Lists``, on ``grid``, a
+    ``stepper.state.Grid``) of the active fluid rows ``i < n_act`` and the wall rows
+    ``nf <= i < n_list`` (OUT rows ``n_act <= i < nf`` get empty lists); wall rows get their wall
+    neighbours only if ``wall_wall`` (the neighbourhood minimum of P needs them). ``D`` is the
+    dimension (a compile-time constant of the caller). Returns the longest row; if it exceeds
+    ``lists.stride`` the lists are incomplete and must be rebuilt with a larger stride."""
+    return _build_lists_loop(D, X, n_act, nf, n_list, grid.lo, grid.inv_h, grid.dims, grid.reach, grid.r_list,
+                             grid.f_start, grid.w_start, grid.w_items, grid.d_start, grid.d_items, lists.stride,
+                             lists.nbr, lists.cnt, wall_wall)
 
 
 class CellGrid:

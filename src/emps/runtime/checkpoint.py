@@ -38,7 +38,6 @@ import numpy as np
 from emps import __version__
 from emps.case.schema import Case, CaseError, load_case, resolved
 from emps.outputs.files import _fsync_dir
-from emps.stepper.driver import J_SINCE
 
 FORMAT = 1
 FOLDER = "checkpoints"
@@ -116,7 +115,7 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
     p, eng = sim.particles, sim.engine
     d = p.dim
     log = sim.out_log
-    lists = {"engine": True, "stride": int(eng.stride), "steps_since": int(eng.si[J_SINCE]),
+    lists = {"engine": True, "stride": int(eng.stride), "steps_since": eng.steps_since,
              "builds": eng.builds, "early_builds": eng.early_builds}
     meta = {
         "format": FORMAT, "emps_version": __version__, "parameters": resolved(sim.case),
@@ -131,7 +130,6 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
     arrays = {
         "meta": np.array(json.dumps(meta)),
         "x": p.x, "u": p.u, "kind": p.kind, "pressure": p.pressure, "number_density": p.number_density,
-        "x_ref": eng.Xref,
         "probe_rows": np.array(loop.rows, dtype=np.float64).reshape(-1, n_cols),
         "force_rows": np.array(loop.force_rows, dtype=np.float64).reshape(-1, 1 + _force_columns(sim)),
         "pvd_times": np.array(loop.pvd_times, dtype=np.float64),
@@ -141,12 +139,10 @@ def save(folder: Path, sim, loop: LoopState, keep: int = 2) -> Path:
         "out_position": np.array([e["position"] for e in log], dtype=np.float64).reshape(-1, d),
         # wall model diagnostics (one-layer wall: closest approach, impermeability activations)
         "wall_min": sim.wall.wall_min, "wall_contacts": sim.wall.contacts,
-        # the stepper's state: slot order, second buffer, lists, counters
-        "ids": p.ids, "engine_x2": eng.X2, "engine_u2": eng.U2, "engine_nbr": eng.nbr,
-        "engine_cnt": eng.cnt, "engine_st": eng.st, "engine_si": eng.si,
-        # moving walls: their positions at the last list build, accelerations, and the wall bins
-        "moving_xref": eng.mv[3], "moving_acc": eng.mv[6], "engine_w_start": eng.w_start,
-        "engine_w_items": eng.w_items, "engine_d_start": eng.d_start, "engine_d_items": eng.d_items,
+        # the slot order, then the stepper's state (second buffer, lists, clock, moving walls' build
+        # positions and accelerations, the wall bins: ``Engine.state_arrays``)
+        "ids": p.ids,
+        **eng.state_arrays(),
     }
     meta["crc"] = {k: _crc(np.asarray(v)) for k, v in arrays.items() if k != "meta"}
     arrays["meta"] = np.array(json.dumps(meta))
@@ -318,28 +314,12 @@ def _force_columns(sim) -> int:
 
 def _restore_engine(sim, ck: Checkpoint) -> None:
     """The fast engine's state as saved: slot order, buffers, lists and counters, bit for bit."""
-    a, eng, p = ck.arrays, sim.engine, sim.particles
-    stride = int(ck.meta["neighbours"]["stride"])
-    if a["engine_nbr"].shape != (p.n_list * stride,) or a["engine_cnt"].shape != eng.cnt.shape or \
-            a["engine_x2"].shape != eng.X2.shape or a["engine_si"].shape != eng.si.shape:
-        raise CheckpointError(f"{ck.path}: the engine arrays do not fit this case")
+    a, p = ck.arrays, sim.particles
+    try:
+        sim.engine.restore_state(a, int(ck.meta["neighbours"]["stride"]))
+    except ValueError as e:
+        raise CheckpointError(f"{ck.path}: {e}") from None
     p.ids[:] = a["ids"]
-    eng.X2[...] = a["engine_x2"]
-    eng.U2[...] = a["engine_u2"]
-    eng.Xref[...] = a["x_ref"]
-    eng.stride = stride
-    eng.nbr = np.array(a["engine_nbr"], dtype=np.int32)
-    eng.cnt[...] = a["engine_cnt"]
-    eng.st[:] = a["engine_st"]
-    eng.si[:] = a["engine_si"]
-    if "moving_xref" in a:
-        if a["moving_xref"].shape != eng.mv[3].shape or a["engine_w_items"].shape != eng.w_items.shape:
-            raise CheckpointError(f"{ck.path}: the moving-wall arrays do not fit this case")
-        eng.mv[3][...] = a["moving_xref"]
-        eng.mv[6][...] = a["moving_acc"]
-        for name in ("w_start", "w_items", "d_start", "d_items"):
-            getattr(eng, name)[...] = a[f"engine_{name}"]
-    eng.lists_valid = True
 
 
 class Policy:

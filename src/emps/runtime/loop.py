@@ -40,7 +40,6 @@ from emps.outputs.files import CsvWriter, LineWriter, write_json
 from emps.outputs.snapshots import SnapshotWriter
 from emps.outputs.vtu import PvdWriter
 from emps.particles import OUT
-from emps.stepper.driver import S_DTMAX
 
 
 
@@ -127,8 +126,11 @@ def _guarded(what: str, fn, *args):
 
 
 class RunLoop:
-    def __init__(self, sim, out: Path, progress: bool):
+    def __init__(self, sim, out: Path, progress: bool, resume=None):
+        """The loop of ``sim`` writing ``out``; ``resume`` (``simulation.ResumePoint``) continues
+        a run from its checkpoint."""
         self.sim = sim
+        self.resume = resume
         self.out = Path(out)
         self.progress = progress
         case = sim.case
@@ -188,14 +190,12 @@ class RunLoop:
             self.loop = checkpoint.LoopState(counts={k: 0 for k in self.events})
         else:
             self.loop = checkpoint.restore(sim, resume)
-            sim.dt_min = self.loop.dt_min
             for f, _ in resume.skipped:  # damaged: out of the way, never one of the last two
                 try:
                     checkpoint.set_aside(f)
                 except OSError:
                     pass
         self.loop.compile_s += compile_s
-        sim.loop = self.loop
 
     def _open_outputs(self, resume) -> None:
         """Start the output files, or rewrite them to what the checkpoint knows (a resumed run)."""
@@ -231,7 +231,7 @@ class RunLoop:
         for f in snaps.glob("snapshot_*.png") if snaps.is_dir() else []:  # after the checkpoint, or older runs
             if not f.stem[9:].isdigit() or int(f.stem[9:]) >= loop.counts.get("snapshot", 0):
                 f.unlink()
-        for note in getattr(sim, "_resume_notes", []):
+        for note in (self.resume.notes if self.resume is not None else []):
             self.log(note)
         self.log(f"resumed from {resume.path.name}" if resume is not None else
                  f"started: {p.n_fluid} fluid, {p.n_wall} wall, {p.n_dummy} dummy particles")
@@ -317,13 +317,6 @@ class RunLoop:
         sim = self.sim
         return sim.t < self.t_end * (1 - 1e-12) and not (self.max_steps and sim.steps >= self.max_steps)
 
-    def _steps(self, bar) -> None:
-        sim, loop, events = self.sim, self.loop, self.events
-        self.emit(self.due())  # the outputs at t = 0, or those a failed write left pending
-        steps0, c0 = sim.steps, time.perf_counter()
-        self._t_bar = sim.t  # simulated time the progress bar has shown
-        self._engine_steps(bar, steps0, c0)
-
     def _after_advance(self, bar, steps0, c0) -> None:
         """After a step (or an engine call): the outputs that are due, the progress bar, a
         checkpoint when the policy asks for one."""
@@ -338,13 +331,15 @@ class RunLoop:
         if self.policy.due(sim.steps):
             self.save_checkpoint()
 
-    def _engine_steps(self, bar, steps0, c0) -> None:
-        """The same loop with the fast engine: many steps per compiled call, up to the next
-        output time (the step that reaches it is shortened to land on it, as above), the next
-        checkpoint step or ``time.max_steps``; the engine takes out particles that leave the
-        domain itself (logged by ``Simulation.advance_engine``)."""
+    def _time_loop(self, bar) -> None:
+        """The outputs at t = 0 (or those a failed write left pending), then many steps per
+        compiled call, up to the next output time (the step that reaches it is shortened to land
+        on it), the next checkpoint step or ``time.max_steps``; the engine takes out particles
+        that leave the domain itself (logged by ``Simulation.advance_engine``)."""
         sim, loop, events = self.sim, self.loop, self.events
-        st = sim.engine.st
+        self.emit(self.due())
+        steps0, c0 = sim.steps, time.perf_counter()
+        self._t_bar = sim.t  # simulated time the progress bar has shown
         every = self.policy.every_steps
         while self._running() and self.stop.signum is None:
             nxt = min([loop.counts[k] * events[k] for k in events] + [self.t_end])
@@ -354,24 +349,22 @@ class RunLoop:
             if self.max_steps:
                 n = min(n, self.max_steps - sim.steps)
             try:
-                sim.advance_engine(nxt, max_steps=n)
+                sim.advance_engine(nxt, max_steps=n, stop=self.stop)
                 sim.check()
             finally:
                 if sim.steps:  # (dt_min: without the steps shortened to land on an output time)
-                    loop.dt_min, loop.dt_max = sim.dt_min, max(loop.dt_max, float(st[S_DTMAX]))
+                    loop.dt_min, loop.dt_max = sim.dt_min, max(loop.dt_max, sim.engine.dt_max)
                 self.log_out()
             self._after_advance(bar, steps0, c0)
 
     def run(self) -> RunResult:
         sim, case, out = self.sim, self.sim.case, self.out
-        resume = getattr(sim, "_resume", None)
-        sim._resume = None
+        resume = self.resume.checkpoint if self.resume is not None else None
         status, message, notes = "completed", "", []
         bar = None
         started = False
         compile_s = self._compile()  # (a KeyboardInterrupt here ends the run before anything is written)
         self.stop.__enter__()
-        sim.stop = self.stop
         try:
             self._start(resume, compile_s)
             self._seg = (time.perf_counter(), self.loop.output_s, self.loop.checkpoint_s)
@@ -384,7 +377,7 @@ class RunLoop:
                            "[{elapsed}<{remaining}{postfix}]")
             try:
                 self._open_outputs(resume)
-                self._steps(bar)
+                self._time_loop(bar)
             except RunUnstable as e:
                 status, message = "unstable", str(e)
                 try:

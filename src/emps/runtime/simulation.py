@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -20,11 +21,20 @@ from emps.outputs.forces import ForceSet
 from emps.outputs.probes import ProbeSet
 from emps.physics.density import DENSITY_CONTINUITY, hydrostatic_pressure
 from emps.particles import FLUID, Particles
-from emps.stepper.driver import J_CLAMPED, J_NACT, J_STEPS, LEFT_DOMAIN, S_DTMIN, S_T, S_UMAX, UNSTABLE
+from emps.stepper.control import LEFT_DOMAIN, UNSTABLE
 from emps.stepper.engine import Engine
 from emps.runtime.results import RunResult, RunUnstable
 from emps.walls import WALL_MODELS
 from emps.walls.motion import MovingWalls
+
+
+class ResumePoint(NamedTuple):
+    """Where a resumed run continues (``Simulation.from_checkpoint``): the checkpoint (None: the run
+    starts again from the beginning), the run's folder, and the notes about damaged checkpoints."""
+
+    checkpoint: object
+    folder: Path
+    notes: list
 
 
 class Simulation:
@@ -38,6 +48,8 @@ class Simulation:
 
         check_memory(case)  # refuse a case too big for the machine before any array exists
         self.case = case
+        #: the checkpoint the next ``run`` continues from (``from_checkpoint``); None: from the start
+        self.resume_point: ResumePoint | None = None
         self.wall = WALL_MODELS[case.wall.model](case)
         wall_x, dummy_x = self.wall.build()
         self.particles = Particles.from_blocks(fluid_particles(case), wall_x, dummy_x)
@@ -63,40 +75,24 @@ class Simulation:
         """The particle spacing (m)."""
         return self.params.l0
 
-    # time, step count and largest speed live in the engine's state
+    # time, step count and largest speed live in the engine's clock
     @property
     def t(self) -> float:
         return self.engine.t
-
-    @t.setter
-    def t(self, v: float) -> None:
-        self.engine.st[S_T] = v
 
     @property
     def steps(self) -> int:
         return self.engine.steps
 
-    @steps.setter
-    def steps(self, v: int) -> None:
-        self.engine.si[J_STEPS] = v
-
     @property
     def umax(self) -> float:
         return self.engine.umax
-
-    @umax.setter
-    def umax(self, v: float) -> None:
-        self.engine.st[S_UMAX] = v
 
     @property
     def dt_min(self) -> float:
         """The smallest step taken so far (s), the steps shortened to land on an output time left
         out (inf before the first full step)."""
-        return float(self.engine.st[S_DTMIN])
-
-    @dt_min.setter
-    def dt_min(self, v: float) -> None:
-        self.engine.st[S_DTMIN] = v
+        return self.engine.dt_min
 
     @property
     def list_builds(self) -> tuple[int, int]:
@@ -110,12 +106,13 @@ class Simulation:
         self.advance_engine(math.inf, max_steps=1, dt=dt, raise_unstable=False)
         return self.umax
 
-    def advance_engine(self, t_stop: float, max_steps: int = 2**62, dt: float = 0.0, raise_unstable: bool = True) -> None:
+    def advance_engine(self, t_stop: float, max_steps: int = 2**62, dt: float = 0.0, raise_unstable: bool = True,
+                       stop=None) -> None:
         """Run the engine to ``t_stop`` (or ``max_steps`` steps): particles that leave the domain
         are logged and the lists rebuilt; an unstable run raises ``RunUnstable``. Compiled calls
-        are kept to about 2 million particle-steps each; ``self.stop`` (the run loop's signal
-        flag, if any) is looked at between calls, so that Ctrl-C is seen within a second (the GPU
-        engine asks for longer calls: ``GpuEngine.call_particle_steps``)."""
+        are kept to about 2 million particle-steps each; ``stop`` (the run loop's signal flag,
+        ``runtime.interrupt.StopRequest``, if any) is looked at between calls, so that Ctrl-C is
+        seen within a second (the GPU engine asks for longer calls: ``GpuEngine.call_particle_steps``)."""
         eng = self.engine
         s0 = self.steps
         chunk = max(1, getattr(eng, "call_particle_steps", 2_000_000) // max(1, self.particles.n_total))
@@ -123,7 +120,6 @@ class Simulation:
             left = max_steps - (self.steps - s0)
             if left <= 0:
                 return
-            stop = getattr(self, "stop", None)
             if stop is not None and stop.signum is not None and self.steps > s0:
                 return
             reason = eng.advance(t_stop, max_steps=min(left, chunk), dt=dt)
@@ -132,9 +128,9 @@ class Simulation:
                     self.check()
                 return
             if reason == LEFT_DOMAIN:
-                self._log_out(np.nonzero(eng.outflag[: eng.si[J_NACT]])[0])
+                self._log_out(eng.left_domain())
                 eng.rebuild(early=True)
-            if eng.si[J_CLAMPED]:  # the last step was shortened to land on t_stop
+            if eng.clamped:  # the last step was shortened to land on t_stop
                 return
 
     def _log_out(self, gone) -> None:
@@ -258,9 +254,7 @@ class Simulation:
             sys.stderr.write(f"emps: {n}\n")
         announce_compile(new, progress)
         sim = cls(new)
-        sim._resume = ck
-        sim._resume_folder = folder
-        sim._resume_notes = notes
+        sim.resume_point = ResumePoint(ck, folder, notes)
         return sim
 
     def run(self, out: str | Path | None = None, progress: bool = True, overwrite: bool = True) -> RunResult:
@@ -278,7 +272,8 @@ class Simulation:
         from emps.runtime.loop import RunLoop
         from emps.runtime.results import FolderLock, refuse_existing
 
-        own = getattr(self, "_resume_folder", None)
+        resume = self.resume_point
+        own = resume.folder if resume is not None else None
         if out is None:
             out = own or Path("runs") / self.case.case.name
         out = Path(out)
@@ -295,7 +290,8 @@ class Simulation:
             lock.acquire()
             if not mine and not overwrite:
                 refuse_existing(out)  # (again: a run may have finished there since the first look)
-            return RunLoop(self, out, progress).run()
+            self.resume_point = None  # (a second run of this simulation continues from where it is)
+            return RunLoop(self, out, progress, resume).run()
         finally:
             lock.release()
             for d in created:  # (only empty folders go: a run that wrote something keeps them)

@@ -1,21 +1,19 @@
 """The compiled driver: whole E-MPS steps inside compiled code, many per call.
 
-``advance`` runs the passes of ``emps.stepper.passes`` step after step, choosing dt by the
-time-step rule (``time_step``) and shortening the step that reaches ``t_stop``. It re-sorts the
-fluid by cell and rebuilds the lists itself (``resort``: every ``neighbours.interval`` steps, or
-early when a particle has moved more than skin/2 since the last build, checked at every stage's
-positions), and returns to Python only when a list row outgrew the stride (``REBUILD``), fluid
-particles left the domain, the run went unstable, or at ``t_stop`` / after ``max_steps``. The
-step is a small state machine (``si[J_PHASE]``) so that a rebuild in the middle of a step resumes
-where it stopped.
+``advance`` runs the passes of ``emps.stepper.passes`` step after step, with the step's control of
+``emps.stepper.control`` (the time-step rule, the step that reaches ``t_stop`` shortened to land on
+it, how a step ends). It re-sorts the fluid by cell and rebuilds the lists itself (``resort``:
+every ``neighbours.interval`` steps, or early when a particle has moved more than skin/2 since the
+last build, checked at every stage's positions), and returns to Python only when a list row
+outgrew the stride (``REBUILD``), fluid particles left the domain, the run went unstable, or at
+``t_stop`` / after ``max_steps``. The step is a small state machine (the clock's ``phase``) so
+that a rebuild in the middle of a step resumes where it stopped.
 
-Mutable state lives in two small arrays (saved in checkpoints as they are): ``st`` (float:
-``S_*``; ``S_DTMIN`` leaves out the steps shortened to land on ``t_stop``) and ``si`` (int: ``J_*``).
+The state comes by name: ``s`` is a ``emps.stepper.state.StepState`` (fields, scratch, lists,
+grid, clock, wall data, moving walls), ``req`` a ``Request``.
 """
 
 from __future__ import annotations
-
-import math
 
 from numba import literally, njit
 
@@ -25,33 +23,21 @@ from emps.physics.density import DENSITY_CONTINUITY, SHIFT_FICKIAN
 from emps.physics.operators import GRAD_SUM
 from emps.physics.pairs import COLLISION_DYNAMIC
 from emps.stepper import passes
+from emps.stepper.control import (LEFT_DOMAIN, PAUSE, REASONS, REBUILD, STOP, UNSTABLE, after_collisions,
+                                  after_predict, begin_step, end_step, rebuild_due, too_far)
+from emps.stepper.state import swapped
 from emps.walls.motion import copy_moving, mark_moving_built, place_moving
 
-# float state (st)
-S_T, S_DT, S_UMAX, S_DTMIN, S_DTMAX, S_DISP = range(6)
-N_ST = 6
-# int state (si)
-J_STEPS, J_SINCE, J_PHASE, J_NACT, J_FULL, J_CLAMPED, J_NOUT, J_NMOVED, J_BUILDS, J_EARLY = range(10)
-N_SI = 10
-# reasons advance() returns
-STOP, REBUILD, LEFT_DOMAIN, UNSTABLE, PAUSE = 0, 1, 2, 3, 4
-REASONS = {STOP: "stop", REBUILD: "rebuild", LEFT_DOMAIN: "left-domain", UNSTABLE: "unstable", PAUSE: "pause"}
+__all__ = ["LEFT_DOMAIN", "PAUSE", "REASONS", "REBUILD", "STOP", "UNSTABLE", "advance", "resort"]
+
 SERIAL_ROWS = 256  # recompute fewer affected rows than this without a parallel region
 
 
-@njit(inline="always", cache=True)
-def time_step(prm, umax):
-    """The time-step rule (s): ``min(cfl l0 / (c + |u|max), viscous_number l0^2 / nu, max_step)``,
-    or the fixed step; ``umax`` the largest fluid speed of the last step (m/s)."""
-    if prm.fixed_step > 0.0:
-        return prm.fixed_step
-    return min(prm.cfl_l0 / (prm.sound_speed + umax), prm.visc_limit, prm.max_step)
-
-
 @njit(cache=True, error_model="numpy")
-def _apply_collisions(X2, U2, Xref, DU, moved, n_act, dt, mlist):
-    """Move the colliding particles (x** = x* + dt du, u** = u* + du); returns (how many, the
-    largest squared move of those since the last build)."""
+def _apply_collisions(f, n_act, dt, mlist):
+    """Move the colliding particles at x* (``f.x2``: x** = x* + dt du, u** = u* + du); returns (how
+    many, the largest squared move of those since the last build)."""
+    X2, U2, Xref, DU, moved = f.x2, f.u2, f.xref, f.du, f.moved
     D = X2.shape[0]
     k = 0
     dmax = 0.0
@@ -70,9 +56,12 @@ def _apply_collisions(X2, U2, Xref, DU, moved, n_act, dt, mlist):
 
 
 @njit(cache=True)
-def _affected_rows(mlist, n_moved, nbr, cnt, stride, aff, alist):
-    """Fluid rows whose number density changes when the particles ``mlist`` move: the moved
-    particles and the fluid in their lists (lists are symmetric)."""
+def _affected_rows(work, n_moved, lists):
+    """Fluid rows whose number density changes when the particles ``work.mlist[:n_moved]`` move:
+    the moved particles and the fluid in their lists (lists are symmetric); into ``work.alist``,
+    returns how many."""
+    mlist, aff, alist = work.mlist, work.aff, work.alist
+    nbr, cnt, stride = lists.nbr, lists.cnt, lists.stride
     na = 0
     for t in range(n_moved):
         i = mlist[t]
@@ -92,20 +81,26 @@ def _affected_rows(mlist, n_moved, nbr, cnt, stride, aff, alist):
 
 
 @njit(cache=True)
-def resort(D, X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si, grid, mv, early):
+def resort(D, s, at_x2, early, prm):
     """Re-sort the fluid by cell (every per-particle array alike, the moved list renumbered) and
-    rebuild the lists at the positions ``X`` of the current stage (``U`` its velocities; the
-    other buffers are permuted too; moving walls, ``mv``, are binned again where they are).
-    Returns False if a row did not fit in the stride (the lists are then incomplete: grow ``nbr``
-    and call again)."""
-    lo, dims, f_start, w_start, w_items, d_start, d_items, order, cells, tmp_f, tmp_i, tmp_b = grid
+    rebuild the lists at the positions of the current stage (``f.x2`` if ``at_x2``, else ``f.x``;
+    the other buffers are permuted too; moving walls are binned again where they are).
+    Returns False if a row did not fit in the stride (the lists are then incomplete: grow them and
+    call again)."""
+    f = swapped(s.fields) if at_x2 else s.fields
+    X, U, X2, U2, DU, Xref, kind, N, P, ids, moved = f.x, f.u, f.x2, f.u2, f.du, f.xref, f.kind, f.n, f.p, f.ids, \
+        f.moved
+    g = s.grid
+    lo, dims, inv_h, order, f_start, cells = g.lo, g.dims, g.inv_h, g.order, g.f_start, g.cells
+    tmp_f, tmp_i, tmp_b = g.tmp_f, g.tmp_i, g.tmp_b
+    mlist = s.work.mlist
+    c = s.clock[0]
     nf = prm.n_fluid
-    inv_h = prm.inv_cell
     n_act = sort_fluid(X, kind, nf, lo, inv_h, dims, order, f_start, cells)
-    nm = si[J_NMOVED]
+    nm = c["n_moved"]
     if nm > 0:  # renumber the moved particles of the current step (tmp_i: old slot -> new slot)
-        for s in range(nf):
-            tmp_i[order[s]] = s
+        for q in range(nf):
+            tmp_i[order[q]] = q
         for t in range(nm):
             mlist[t] = tmp_i[mlist[t]]
     permute_columns(X, order, nf, tmp_f)
@@ -118,145 +113,120 @@ def resort(D, X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, s
     permute_vector(ids, order, nf, tmp_i)
     permute_vector(kind, order, nf, tmp_b)
     permute_vector(moved, order, nf, tmp_b)
-    if mv[0].shape[0] > 0:  # moving walls: bin the wall and dummy particles where they are now
-        bin_into(X, nf, prm.n_list, lo, inv_h, dims, w_start, w_items)
-        bin_into(X, prm.n_list, X.shape[1], lo, inv_h, dims, d_start, d_items)
+    mv = s.motion
+    if mv.slot.shape[0] > 0:  # moving walls: bin the wall and dummy particles where they are now
+        bin_into(X, nf, prm.n_list, lo, inv_h, dims, g.w_start, g.w_items)
+        bin_into(X, prm.n_list, X.shape[1], lo, inv_h, dims, g.d_start, g.d_items)
         mark_moving_built(X, mv)
-    longest = build_lists(D, X, n_act, nf, prm.n_list, lo, inv_h, dims, prm.reach, prm.r_list, f_start, w_start,
-                          w_items, d_start, d_items, stride, nbr, cnt, prm.wall_wall != 0)
+    longest = build_lists(D, X, n_act, nf, prm.n_list, g, s.lists, prm.wall_wall != 0)
     for k in range(X.shape[0]):
         for i in range(nf):
             Xref[k, i] = X[k, i]
-    si[J_NACT] = n_act
-    si[J_SINCE] = 0
-    si[J_BUILDS] += 1
+    c["n_act"] = n_act
+    c["since"] = 0
+    c["builds"] += 1
     if early:
-        si[J_EARLY] += 1
-    return longest <= stride
+        c["early"] += 1
+    return longest <= s.lists.stride
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist, ids,
-            nbr, cnt, stride, prm, st, si, wf, wi, wp, grid, mv, t_stop, max_steps, dt_given, max_phases):
-    """Run steps until ``t_stop`` (the step that reaches it is shortened to land on it), after
-    ``max_steps`` steps, or until Python is needed; returns the reason (``REASONS``).
+def advance(D, W, s, prm, req):
+    """Run steps until ``req.t_stop`` (the step that reaches it is shortened to land on it), after
+    ``req.max_steps`` steps, or until Python is needed; returns the reason (``REASONS``).
 
     ``D`` (dimension) and ``W`` (wall model code) are compile-time constants. Moving walls
-    (``mv``, ``walls.motion.MovingWalls.engine``) are put where they are at t + dt right after the
-    predictor (x*, the positions the density, pressure and corrector read) and so into x^{k+1};
-    the predictor's viscous term reads them at t. ``dt_given > 0``
-    forces that step (``Simulation.step``); otherwise dt follows ``time_step``. ``max_phases > 0``
-    pauses after that many stages (tests). A list row that outgrows ``stride`` returns
-    ``REBUILD`` (Python grows the lists). Releases the GIL."""
+    (``s.motion``) are put where they are at t + dt right after the predictor (x*, the positions the
+    density, pressure and corrector read) and so into x^{k+1}; the predictor's viscous term reads
+    them at t. ``req.dt_given > 0`` forces that step (``Simulation.step``); otherwise dt follows
+    ``control.time_step``. ``req.max_phases > 0`` pauses after that many stages (tests). A list row
+    that outgrows the stride returns ``REBUILD`` (Python grows the lists). Releases the GIL."""
     literally(D)
     literally(W)
-    half_skin2 = prm.half_skin * prm.half_skin
+    f, lists, terms, mv = s.fields, s.lists, s.terms, s.motion
+    c = s.clock[0]
+    t_stop = req.t_stop
+    moving = mv.slot.shape[0] > 0
     done = 0
     phases = 0
     while True:
-        if max_phases > 0 and phases >= max_phases:
+        if req.max_phases > 0 and phases >= req.max_phases:
             return PAUSE
         phases += 1
-        ph = si[J_PHASE]
+        ph = c["phase"]
         if ph == 0:
-            if done >= max_steps:
+            if done >= req.max_steps:
                 return STOP
-            if si[J_SINCE] >= prm.interval:
-                if not resort(D, X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si,
-                              grid, mv, False):
+            if rebuild_due(prm, c):
+                if not resort(D, s, False, False, prm):
                     return REBUILD
-            n_act = si[J_NACT]
-            t = st[S_T]
-            dt = dt_given if dt_given > 0.0 else time_step(prm, st[S_UMAX])
-            clamped = t + dt >= t_stop * (1 - 1e-12)
-            if clamped:
-                dt = t_stop - t
-            st[S_DT] = dt
-            si[J_CLAMPED] = 1 if clamped else 0
-            dmax = passes.predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp)
-            if mv[0].shape[0] > 0:
-                dmax = max(dmax, place_moving(D, X2, U2, mv, t_stop if clamped else t + dt, prm.n_fluid))
-            si[J_PHASE] = 1
-            if dmax > half_skin2:
-                if not resort(D, X2, U2, X, U, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si,
-                              grid, mv, True):
+            n_act = c["n_act"]
+            dt = begin_step(prm, c, t_stop, req.dt_given)
+            dmax = passes.predict(D, W, f, lists, n_act, prm, dt, terms)
+            if moving:
+                x2, u2 = f.x2, f.u2
+                t_next = t_stop if c["clamped"] else c["t"] + dt
+                dmax = max(dmax, place_moving(D, x2, u2, mv, t_next, prm.n_fluid))
+            if after_predict(prm, c, dmax):
+                if not resort(D, s, True, True, prm):
                     return REBUILD
         elif ph == 1:
-            n_act = si[J_NACT]
-            dt = st[S_DT]
-            hits = passes.density(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp)
+            n_act = c["n_act"]
+            dt = c["dt"]
+            hits = passes.density(D, W, f, lists, n_act, prm, dt, terms)
             if prm.collision_model == COLLISION_DYNAMIC:
-                hits = passes.collide(D, X2, U2, P, DU, moved, nbr, cnt, stride, n_act, prm, dt)
-            si[J_NMOVED] = 0
-            si[J_PHASE] = 3
+                hits = passes.collide(D, f, lists, n_act, prm, dt)
+            nm, dmax = 0, 0.0
             if hits > 0:
-                nm, dmax = _apply_collisions(X2, U2, Xref, DU, moved, n_act, dt, mlist)
-                si[J_NMOVED] = nm
-                si[J_PHASE] = 2
-                if dmax > half_skin2:
-                    si[J_FULL] = 1
-                    if not resort(D, X2, U2, X, U, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm,
-                                  si, grid, mv, True):
-                        return REBUILD
+                nm, dmax = _apply_collisions(f, n_act, dt, s.work.mlist)
+            if after_collisions(prm, c, nm, dmax):
+                if not resort(D, s, True, True, prm):
+                    return REBUILD
         elif ph == 2:
-            n_act = si[J_NACT]
-            dt = st[S_DT]
-            if si[J_FULL]:
+            n_act = c["n_act"]
+            dt = c["dt"]
+            alist = s.work.alist
+            if c["full"]:
                 for t_ in range(n_act):
                     alist[t_] = t_
                 na = n_act
-                si[J_FULL] = 0
+                c["full"] = 0
             else:
-                na = _affected_rows(mlist, si[J_NMOVED], nbr, cnt, stride, aff, alist)
+                na = _affected_rows(s.work, c["n_moved"], lists)
             if na > SERIAL_ROWS:
-                passes.density_rows(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, prm, dt, wf, wi, wp)
+                passes.density_rows(D, W, f, lists, alist, na, prm, dt, terms)
             else:  # a handful of rows: not worth waking the threads
-                passes.density_rows_serial(D, W, X2, U2, N, P, DU, moved, nbr, cnt, stride, alist, na, prm, dt, wf,
-                                           wi, wp)
-            si[J_PHASE] = 3
+                passes.density_rows_serial(D, W, f, lists, alist, na, prm, dt, terms)
+            c["phase"] = 3
         else:
-            n_act = si[J_NACT]
-            dt = st[S_DT]
-            passes.walls(D, X2, P, nbr, cnt, stride, prm, mv[6])
+            n_act = c["n_act"]
+            dt = c["dt"]
+            passes.walls(D, f, lists, prm, mv.acc)
             if prm.smoothing > 0.0:
-                passes.smooth(D, X2, P, PS, nbr, cnt, stride, n_act, prm)
+                passes.smooth(D, f, lists, n_act, prm)
             if prm.gradient_model != GRAD_SUM:
-                passes.pmin(D, X2, P, Pmin, nbr, cnt, stride, n_act, prm)
-            vmax, bad, dmax, out = passes.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride,
-                                                  n_act, prm, dt, wf, wi, wp)
-            if mv[0].shape[0] > 0:
-                copy_moving(X, U, X2, U2, mv)
+                passes.pmin(D, f, lists, n_act, prm)
+            vmax, bad, dmax, out = passes.correct(D, W, f, lists, n_act, prm, dt, terms)
+            if moving:
+                copy_moving(f.x, f.u, f.x2, f.u2, mv)
             if prm.density_model == DENSITY_CONTINUITY:
-                passes.commit_density(D, N, DU, n_act, dt)
+                passes.commit_density(D, f, n_act, dt)
             if prm.shifting_model == SHIFT_FICKIAN and out == 0:
-                dmax = max(dmax, passes.shift(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm))
-            umax = vmax if bad == 0 else math.nan
-            st[S_UMAX] = umax
-            if si[J_CLAMPED]:
-                st[S_T] = t_stop
-            else:
-                st[S_T] += dt
-            si[J_STEPS] += 1
-            si[J_SINCE] += 1
-            if not si[J_CLAMPED]:  # the smallest physical step: not one shortened to land on t_stop
-                st[S_DTMIN] = min(st[S_DTMIN], dt)
-            st[S_DTMAX] = max(st[S_DTMAX], dt)
-            st[S_DISP] = dmax
-            si[J_PHASE] = 0
+                dmax = max(dmax, passes.shift(D, f, lists, n_act, prm))
             done += 1
-            si[J_NOUT] = out
-            if not (umax <= prm.max_velocity):
+            end = end_step(prm, c, t_stop, vmax, bad, dmax, out)
+            if end == UNSTABLE:
                 return UNSTABLE
-            if out > 0:  # these particles become OUT (the lists must then be rebuilt)
+            if end == LEFT_DOMAIN:  # these particles become OUT (the lists must then be rebuilt)
+                kind, N, P, outflag = f.kind, f.n, f.p, f.outflag
                 for i in range(n_act):
                     if outflag[i]:
                         kind[i] = OUT
                         N[i] = 0.0
                         P[i] = 0.0
                 return LEFT_DOMAIN
-            if dmax > half_skin2:
-                if not resort(D, X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si,
-                              grid, mv, True):
+            if too_far(prm, dmax):
+                if not resort(D, s, False, True, prm):
                     return REBUILD
-            if si[J_CLAMPED]:
+            if c["clamped"]:
                 return STOP

@@ -1,9 +1,15 @@
 """The time stepper of emps: the state, buffers and lists of a run around the compiled driver.
 
 ``Engine`` owns what the compiled step works on besides the particles (the second buffer of
-positions and velocities, the lists, the cell grid, the state arrays) and calls the driver
-(``emps.stepper.driver.advance``) specialised for the run's dimension and wall model
-(``compiled``): a case compiles only its own branch of the code, once, and numba caches it.
+positions and velocities, the lists, the cell grid, the clock), as the named records of
+``emps.stepper.state``, and calls the driver (``emps.stepper.driver.advance``) specialised for the
+run's dimension and wall model (``compiled``): a case compiles only its own branch of the code,
+once, and numba caches it.
+
+Its interface is what the run (``emps.runtime``) uses, and all it uses: ``advance``, ``rebuild``,
+the clock (``t``, ``steps``, ``umax``, ``dt``, ``dt_min``, ``dt_max``, ``clamped``, ``builds``,
+``early_builds``), ``left_domain`` (the particles that left in the last step),
+``number_density``, and for checkpoints ``state_arrays`` / ``restore_state``.
 
 Positions and velocities are structure-of-arrays ``[d, n]`` (``Particles.xt`` / ``ut``); the fluid
 is re-sorted by cell at list rebuilds (``Particles.ids`` keeps each slot's original index; outputs
@@ -12,7 +18,6 @@ are written in that order).
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 from pathlib import Path
 
@@ -25,37 +30,35 @@ from emps.particles import OUT
 from emps.physics.density import DENSITY_SUMMATION
 from emps.physics.kernel import lattice_offsets
 from emps.stepper import driver, passes
-from emps.stepper.driver import J_BUILDS, J_EARLY, J_NACT, J_PHASE, J_SINCE, J_STEPS, N_SI, N_ST, REBUILD, S_DTMIN, S_T, S_UMAX
+from emps.stepper.control import REBUILD
 from emps.stepper.params import step_params
+from emps.stepper.state import Fields, Grid, Lists, Request, StepState, Work, clock_arrays, new_clock, set_clock
+from emps.walls.hooks import TermData, no_term_data
 from emps.walls.motion import NO_MOTION, mark_moving_built, place_moving
 from emps.walls.particles import NO_WALL_PARAMS
 
 
 @lru_cache(maxsize=None)
 def compiled(D: int, W: int):
-    """The driver and the density pass for dimension ``D`` and wall model code ``W``: closures
-    that pass them to the compiled code as constants (numba literals), so that only that branch
-    and that wall model's terms are compiled. Cached on disk per (D, W) like any compiled
-    function (numba keys a closure on its constants)."""
+    """The driver, the density of chosen rows and the re-sort for dimension ``D`` and wall model
+    code ``W``: closures that pass them to the compiled code as constants (numba literals), so that
+    only that branch and that wall model's terms are compiled. Cached on disk per (D, W) like any
+    compiled function (numba keys a closure on its constants)."""
 
     @njit(cache=True, nogil=True)
-    def advance(X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist, ids,
-                nbr, cnt, stride, prm, st, si, wf, wi, wp, grid, mv, t_stop, max_steps, dt_given, max_phases):
+    def advance(s, prm, req):
         """``driver.advance`` with D and W as constants."""
-        return driver.advance(D, W, X, U, X2, U2, Xref, kind, N, P, Pmin, PS, DU, moved, outflag, mlist, aff, alist,
-                              ids, nbr, cnt, stride, prm, st, si, wf, wi, wp, grid, mv, t_stop, max_steps, dt_given,
-                              max_phases)
+        return driver.advance(D, W, s, prm, req)
 
     @njit(cache=True)
-    def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
+    def density_rows(f, lists, rows, n_rows, prm, dt, wall):
         """``passes.density_rows`` with D and W as constants."""
-        passes.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp)
+        passes.density_rows(D, W, f, lists, rows, n_rows, prm, dt, wall)
 
     @njit(cache=True)
-    def resort(X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si, grid, mv, early):
+    def resort(s, at_x2, early, prm):
         """``driver.resort`` with D as a constant."""
-        return driver.resort(D, X, U, X2, U2, DU, Xref, kind, N, P, ids, moved, mlist, nbr, cnt, stride, prm, si,
-                             grid, mv, early)
+        return driver.resort(D, s, at_x2, early, prm)
 
     return advance, density_rows, resort
 
@@ -75,7 +78,10 @@ class Engine:
     ``pressure``, ``number_density``, ``ids``), with the run's ``RunParameters`` ``params`` and
     its wall model ``wall`` (``code``, and ``engine_data()`` for a model with terms) and its moving
     walls ``moving`` (``walls.motion.MovingWalls``; None: none). Moving particles are put where
-    their parts are at the start (t = 0) before anything is binned."""
+    their parts are at the start (t = 0) before anything is binned.
+
+    The state by name: ``fields`` (``Fields``), ``work``, ``lists``, ``grid``, ``clock``, ``term_data``,
+    ``motion`` (``emps.stepper.state``); ``prm`` the ``StepParams``."""
 
     def __init__(self, particles, params, wall, cells_per_radius: int = 2, moving=None):
         # Parallel kernels called from compiled code (the driver) need numba's threads started,
@@ -89,47 +95,33 @@ class Engine:
         nf = p.n_fluid
         self.d, self.n, self.nf, self.n_list = d, n, nf, p.n_list
         self.r_list = params.re_max + params.skin
-        self.grid = CellGrid(np.asarray(params.lo), np.asarray(params.hi), self.r_list, cells_per_radius)
-        g = self.grid
-        self.moving = moving
-        self.mv = moving.engine if moving is not None else NO_MOTION(d)
-        place_moving(d, p.xt, p.ut, self.mv, 0.0, nf)
-        mark_moving_built(p.xt, self.mv)
-        self.w_start, self.w_items = bin_static(p.xt, nf, p.n_list, g.lo, g.inv_h, g.dims)
-        self.d_start, self.d_items = bin_static(p.xt, p.n_list, n, g.lo, g.inv_h, g.dims)
-        self.f_start = np.zeros(g.n_cells + 1, np.int64)
-        self.order = np.zeros(nf, np.int64)
-        self._cells = np.zeros(nf, np.int64)
-        self._tmp_f = np.zeros(nf)
-        self._tmp_i = np.zeros(nf, np.int64)
-        self._tmp_b = np.zeros(nf, np.int8)
-        self.X2 = p.xt.copy()
-        self.U2 = p.ut.copy()
-        self.Xref = np.zeros((d, nf))
-        self.DU = np.zeros((d + 1, nf))  #: collision velocity changes (rows :d), continuity's dn/dt (row d)
-        self.moved = np.zeros(nf, np.int8)
-        self.outflag = np.zeros(nf, np.int8)
-        self.aff = np.zeros(nf, np.int8)
-        self.mlist = np.zeros(nf, np.int64)
-        self.alist = np.zeros(nf, np.int64)
-        self.pmin = np.zeros(n)
-        self.ps = np.zeros(nf)  # pressure smoothing
+        cg = CellGrid(np.asarray(params.lo), np.asarray(params.hi), self.r_list, cells_per_radius)
+        self.cell_grid = cg
+        self.motion = moving.engine if moving is not None else NO_MOTION(d)
+        place_moving(d, p.xt, p.ut, self.motion, 0.0, nf)
+        mark_moving_built(p.xt, self.motion)
+        w_start, w_items = bin_static(p.xt, nf, p.n_list, cg.lo, cg.inv_h, cg.dims)
+        d_start, d_items = bin_static(p.xt, p.n_list, n, cg.lo, cg.inv_h, cg.dims)
+        self.grid = Grid(cg.lo, cg.dims, float(cg.inv_h), int(cg.reach), float(cg.r_list),
+                         np.zeros(cg.n_cells + 1, np.int64), w_start, w_items, d_start, d_items,
+                         np.zeros(nf, np.int64), np.zeros(nf, np.int64), np.zeros(nf), np.zeros(nf, np.int64),
+                         np.zeros(nf, np.int8))
+        self.fields = Fields(
+            x=p.xt, u=p.ut, x2=p.xt.copy(), u2=p.ut.copy(), xref=np.zeros((d, nf)), kind=p.kind,
+            n=p.number_density, p=p.pressure, pmin=np.zeros(n), ps=np.zeros(nf), du=np.zeros((d + 1, nf)),
+            moved=np.zeros(nf, np.int8), outflag=np.zeros(nf, np.int8), ids=p.ids)
+        self.work = Work(np.zeros(nf, np.int64), np.zeros(nf, np.int8), np.zeros(nf, np.int64))
         # list stride: lattice neighbours within r_list, with room for compression
         n_lat = len(lattice_offsets(self.r_list / params.l0, d))
-        self.stride = int(1.3 * n_lat) + 8
-        self.nbr = np.zeros(self.n_list * self.stride, np.int32)
-        self.cnt = np.zeros((3, self.n_list), np.int32)
-        self.chunk_rows: int | None = None  #: rows per dynamically scheduled chunk (0: static; None: n_fluid / 4 threads)
-        # Wall-model data (emps.walls.hooks): arrays wf, wi and the named constants wp. A model
-        # without terms gets small zero arrays and an empty record: its hooks do not read them.
+        self._new_lists(int(1.3 * n_lat) + 8)
+        # Wall-model data (emps.walls.hooks): arrays wf, wi and the named constants wp.
         if hasattr(wall, "engine_data"):
-            self.wf, self.wi, self.wp = wall.engine_data(params, nf)
+            self.term_data = TermData(*wall.engine_data(params, nf))
         else:
-            self.wf, self.wi, self.wp = np.zeros((8, 8)), np.zeros((2, 32), np.int64), NO_WALL_PARAMS
-        self.prm = step_params(params, self.grid, nf, p.n_list, self.r_list)
+            self.term_data = no_term_data(NO_WALL_PARAMS)
+        self.prm = step_params(params, cg, nf, p.n_list, self.r_list)
         self._advance, self._density_rows, self._resort = compiled(d, wall.code)
-        self.st = np.zeros(N_ST)
-        self.si = np.zeros(N_SI, np.int64)
+        self.clock = new_clock()
         self.reset_clock()
         self.lists_valid = False
 
@@ -138,105 +130,151 @@ class Engine:
         return cache_is_cold(self.d, self.wall.code)
 
     def reset_clock(self) -> None:
-        self.st[:] = 0.0
-        self.st[S_DTMIN] = math.inf
-        self.si[:] = 0
-        self.si[J_NACT] = int(np.count_nonzero(self.p.kind[: self.nf] != OUT))
+        """The clock at t = 0, every active fluid particle counted."""
+        self.clock[0] = new_clock()[0]
+        self.clock["n_act"] = int(np.count_nonzero(self.p.kind[: self.nf] != OUT))
+
+    def state(self) -> StepState:
+        """The records the driver works on."""
+        return StepState(self.fields, self.work, self.lists, self.grid, self.clock, self.term_data, self.motion)
+
+    # -- the clock --------------------------------------------------------------------------------
+    def _c(self, name: str):
+        return self.clock[name][0]
+
+    t = property(lambda self: float(self._c("t")), doc="s, the time")
+    dt = property(lambda self: float(self._c("dt")), doc="s, the time step of the last step")
+    umax = property(lambda self: float(self._c("umax")), doc="m/s, the largest fluid speed of the last step")
+    dt_min = property(lambda self: float(self._c("dt_min")),
+                      doc="s, the smallest step (steps shortened to land on t_stop left out; inf before one)")
+    dt_max = property(lambda self: float(self._c("dt_max")), doc="s, the largest step")
+    steps = property(lambda self: int(self._c("steps")), doc="steps done")
+    n_act = property(lambda self: int(self._c("n_act")), doc="active fluid particles")
+    clamped = property(lambda self: bool(self._c("clamped")), doc="the last step was shortened to land on t_stop")
+    steps_since = property(lambda self: int(self._c("since")), doc="steps since the last list build")
+    builds = property(lambda self: int(self._c("builds")), doc="neighbour-list builds")
+    early_builds = property(lambda self: int(self._c("early")), doc="list builds before they were due")
 
     # -- lists ----------------------------------------------------------------------------------
-    def _state_buffers(self):
-        p = self.p
-        return (p.xt, p.ut) if self.si[J_PHASE] == 0 else (self.X2, self.U2)
+    def _new_lists(self, stride: int) -> None:
+        self.lists = Lists(np.zeros(self.n_list * stride, np.int32), np.zeros((3, self.n_list), np.int32), stride)
+
+    @property
+    def stride(self) -> int:
+        return self.lists.stride
+
+    @property
+    def nbr(self) -> np.ndarray:
+        return self.lists.nbr
+
+    @property
+    def cnt(self) -> np.ndarray:
+        return self.lists.cnt
+
+    def resize_lists(self, stride: int) -> None:
+        """New empty lists of row length ``stride`` (they are built at the next ``rebuild``)."""
+        self._new_lists(int(stride))
+        self.lists_valid = False
+
+    def stage_positions(self) -> np.ndarray:
+        """The positions ``[d, n]`` of the stage the step is at (x^k between steps, else x* / x**):
+        the ones the lists were last built or checked at."""
+        return self.fields.x2 if self._at_x2() else self.fields.x
+
+    def _at_x2(self) -> bool:
+        """True when the current stage's positions are in the second buffer (a step under way)."""
+        return int(self._c("phase")) != 0
 
     def rebuild(self, early: bool = False) -> None:
         """Re-sort the fluid by cell (every per-particle array alike) and rebuild the lists at the
         positions of the current stage (the driver does this itself, without Python, unless a list
         row outgrew the stride: then the stride grows here)."""
-        p = self.p
-        X, U = self._state_buffers()
-        X2, U2 = (self.X2, self.U2) if X is p.xt else (p.xt, p.ut)
-        while not self._resort(X, U, X2, U2, self.DU, self.Xref, p.kind, p.number_density, p.pressure, p.ids,
-                               self.moved, self.mlist, self.nbr, self.cnt, self.stride, self.prm, self.si,
-                               self._grid(), self.mv, early):
-            longest = int(self.cnt[2, : self.n_list].max())
-            self.stride = int(1.2 * longest) + 8
-            self.nbr = np.zeros(self.n_list * self.stride, np.int32)
-            self.si[J_BUILDS] -= 1
-            self.si[J_EARLY] -= int(early)
+        while not self._resort(self.state(), self._at_x2(), early, self.prm):
+            longest = int(self.lists.cnt[2, : self.n_list].max())
+            self._new_lists(int(1.2 * longest) + 8)
+            self.clock["builds"] -= 1
+            self.clock["early"] -= int(early)
         self.lists_valid = True
 
-    def _grid(self):
-        g = self.grid
-        return (g.lo, g.dims, self.f_start, self.w_start, self.w_items, self.d_start, self.d_items, self.order,
-                self._cells, self._tmp_f, self._tmp_i, self._tmp_b)
-
-    @property
-    def builds(self) -> int:
-        return int(self.si[J_BUILDS])
-
-    @property
-    def early_builds(self) -> int:
-        return int(self.si[J_EARLY])
-
     # -- running --------------------------------------------------------------------------------
-    def advance(self, t_stop: float = math.inf, max_steps: int = 2**62, dt: float = 0.0, max_phases: int = 0) -> int:
-        """Run the compiled driver until it needs Python; returns the reason (``driver.REASONS``).
+    def advance(self, t_stop: float = np.inf, max_steps: int = 2**62, dt: float = 0.0, max_phases: int = 0) -> int:
+        """Run the compiled driver until it needs Python; returns the reason (``control.REASONS``).
         Rebuilds are done here; the caller handles ``LEFT_DOMAIN`` (log; then call ``rebuild``),
         ``UNSTABLE``, ``STOP`` and ``PAUSE``."""
-        p = self.p
         if not self.lists_valid:
             self.rebuild()
-        s0 = self.si[J_STEPS]
+        s0 = self.steps
         while True:
-            left = max_steps - (self.si[J_STEPS] - s0)
+            left = max_steps - (self.steps - s0)
             # Dynamic scheduling in chunks of rows: a thread whose core is busy with another
             # process then does less of the work instead of holding the others up at the end of
             # every region. Results do not depend on it (each row is computed by one thread, the
             # reductions are max and integer sums).
             threads = numba.get_num_threads()
-            chunk = self.chunk_rows if self.chunk_rows is not None else max(32, self.nf // (4 * threads))
-            previous = numba.set_parallel_chunksize(chunk if threads > 1 else 0)
+            previous = numba.set_parallel_chunksize(max(32, self.nf // (4 * threads)) if threads > 1 else 0)
             try:
-                reason = self._advance(p.xt, p.ut, self.X2, self.U2, self.Xref, p.kind, p.number_density, p.pressure,
-                                       self.pmin, self.ps, self.DU, self.moved, self.outflag, self.mlist, self.aff,
-                                       self.alist, p.ids, self.nbr, self.cnt, self.stride, self.prm, self.st, self.si,
-                                       self.wf, self.wi, self.wp, self._grid(), self.mv, float(t_stop), int(left),
-                                       float(dt), int(max_phases))
+                reason = self._advance(self.state(), self.prm,
+                                       Request(float(t_stop), int(left), float(dt), int(max_phases)))
             finally:
                 numba.set_parallel_chunksize(previous)
             if reason == REBUILD:
-                early = not (self.si[J_PHASE] == 0 and self.si[J_SINCE] >= self.prm.interval)
+                early = not (int(self._c("phase")) == 0 and int(self._c("since")) >= self.prm.interval)
                 self.rebuild(early=early)
                 if max_phases:
                     return REBUILD
                 continue
             return reason
 
-    @property
-    def t(self) -> float:
-        return float(self.st[S_T])
-
-    @property
-    def steps(self) -> int:
-        return int(self.si[J_STEPS])
-
-    @property
-    def umax(self) -> float:
-        return float(self.st[S_UMAX])
+    def left_domain(self) -> np.ndarray:
+        """The fluid slots that left the domain in the last step."""
+        return np.nonzero(self.fields.outflag[: self.n_act])[0]
 
     def number_density(self) -> np.ndarray:
         """The summation number density (eq 5) of the fluid at the current positions
         (``[n_fluid]``, 0 for OUT); pressures and the state are left as they are."""
-        p = self.p
         if not self.lists_valid:
             self.rebuild()
-        n_act = int(self.si[J_NACT])
+        n_act = self.n_act
         rows = np.arange(n_act, dtype=np.int64)
-        X, U = self._state_buffers()
+        f = self.fields
+        if not self._at_x2():  # (the pass reads the second buffer)
+            f = f._replace(x=f.x2, u=f.u2, x2=f.x, u2=f.u)
         N = np.zeros(self.n)
-        P = p.pressure.copy()
-        DU = self.DU.copy()
+        f = f._replace(n=N, p=self.p.pressure.copy(), du=f.du.copy())
         prm = self.prm._replace(density_model=DENSITY_SUMMATION)
-        self._density_rows(X, U, N, P, DU, self.moved, self.nbr, self.cnt, self.stride, rows, n_act, prm, 0.0,
-                           self.wf, self.wi, self.wp)
+        self._density_rows(f, self.lists, rows, n_act, prm, 0.0, self.term_data)
         return N[: self.nf]
+
+    # -- checkpoints ------------------------------------------------------------------------------
+    def state_arrays(self) -> dict:
+        """The stepper's state a checkpoint stores besides the particles, bit for bit (names as the
+        checkpoints have them since format 1: ``engine_*``, ``x_ref``, ``moving_*``)."""
+        f, g, mv = self.fields, self.grid, self.motion
+        st, si = clock_arrays(self.clock)
+        return {"x_ref": f.xref, "engine_x2": f.x2, "engine_u2": f.u2, "engine_nbr": self.lists.nbr,
+                "engine_cnt": self.lists.cnt, "engine_st": st, "engine_si": si,
+                "moving_xref": mv.xref, "moving_acc": mv.acc, "engine_w_start": g.w_start,
+                "engine_w_items": g.w_items, "engine_d_start": g.d_start, "engine_d_items": g.d_items}
+
+    def restore_state(self, a: dict, stride: int) -> None:
+        """Set the stepper's state from a checkpoint's arrays (``state_arrays``) and its list stride;
+        raises ValueError naming what does not fit this case."""
+        f, g, mv = self.fields, self.grid, self.motion
+        if a["engine_nbr"].shape != (self.n_list * stride,) or a["engine_cnt"].shape != self.lists.cnt.shape or \
+                a["engine_x2"].shape != f.x2.shape:
+            raise ValueError("the engine arrays do not fit this case")
+        if "moving_xref" in a and (a["moving_xref"].shape != mv.xref.shape or
+                                   a["engine_w_items"].shape != g.w_items.shape):
+            raise ValueError("the moving-wall arrays do not fit this case")
+        set_clock(self.clock, np.asarray(a["engine_st"]), np.asarray(a["engine_si"]))
+        f.x2[...] = a["engine_x2"]
+        f.u2[...] = a["engine_u2"]
+        f.xref[...] = a["x_ref"]
+        self.lists = Lists(np.array(a["engine_nbr"], dtype=np.int32), self.lists.cnt, int(stride))
+        self.lists.cnt[...] = a["engine_cnt"]
+        if "moving_xref" in a:
+            mv.xref[...] = a["moving_xref"]
+            mv.acc[...] = a["moving_acc"]
+            for name in ("w_start", "w_items", "d_start", "d_items"):
+                getattr(g, name)[...] = a[f"engine_{name}"]
+        self.lists_valid = True

@@ -21,9 +21,21 @@ One step (docs/method.md, "Time step"; the driver ``emps.stepper.driver`` runs t
 Every pass takes the dimension ``D`` and the wall model's code ``W`` as compile-time constants
 (numba literals: the driver is specialised per (D, W), ``emps.stepper.engine.compiled``), so only
 the branch of the run's dimension and the terms of its wall model are compiled. ``prm`` is the
-run's ``StepParams`` (``emps.stepper.params``), read by name. Lists: ``nbr[i * stride + m]``,
-segments ``cnt[0, i]`` (fluid), ``cnt[1, i]`` (+ walls), ``cnt[2, i]`` (+ dummies)
-(``emps.neighbours``).
+run's ``StepParams`` (``emps.stepper.params``), read by name.
+
+Each pass takes the step's state by name, as the records of ``emps.stepper.state``: ``f`` the
+``Fields`` (the stage's positions in ``f.x`` or ``f.x2``, as each pass says), ``lists`` the
+``Lists`` (``nbr[i * stride + m]``, segments ``cnt[0, i]`` (fluid), ``cnt[1, i]`` (+ walls),
+``cnt[2, i]`` (+ dummies); ``emps.neighbours``), ``terms`` the wall model's ``TermData``. ``STAGES``
+lists the passes once; the warm-up's callers (``emps.stepper.warmup``) are made from it.
+
+Under each pass is its parallel loop (``_<pass>_loop``), which takes the arrays themselves, as do
+the per-particle functions it calls (``_predict_one``, ``_density_one``, ...; also the GPU kernels'
+bodies): numba's parallel loops lose the writes made through a named tuple's attribute, even
+through a local name taken before the loop (numba issues 5872, 7135, 10338, open in numba 0.68;
+``tests/stepper/test_records.py`` keeps a reproducer, so that a numba that fixes it is noticed).
+A pass is an inlined call that takes its arrays out of the records: the record costs nothing, and
+the loop compiles to the same code as an array argument list.
 """
 
 from __future__ import annotations
@@ -71,7 +83,7 @@ def _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi,
 
 
 @njit(parallel=True, **KW)
-def predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+def _predict_loop(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 1 over the active fluid ``i < n_act``; returns the largest squared move of x* (m^2)."""
     dmax = 0.0
     for i in prange(n_act):
@@ -131,7 +143,7 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, 
 
 
 @njit(parallel=True, **KW)
-def density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+def _density_loop(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 2 at x*: n, P and the fixed collision's changes of every active fluid particle;
     returns the number of particles that collide."""
     hits = 0
@@ -141,21 +153,21 @@ def density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, w
 
 
 @njit(parallel=True, **KW)
-def density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
+def _density_rows_loop(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
     """n and P (no collision) of the particles ``rows[:n_rows]``."""
     for r in prange(n_rows):
         _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, wi, wp, False)
 
 
 @njit(**KW)
-def density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
+def _density_rows_serial_loop(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
     """``density_rows`` without a parallel region (a handful of rows)."""
     for r in range(n_rows):
         _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, wi, wp, False)
 
 
 @njit(parallel=True, **KW)
-def collide(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
+def _collide_loop(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
     """The dynamic collision (``physics.pairs.dynamic_collision_row``) at x*, after the density
     pass (it reads this step's fluid pressures, and the walls' of the last step): adds to the
     velocity changes ``DU[:D]`` and flags ``moved``; returns the number of particles moved. The
@@ -192,7 +204,7 @@ def _collide_one(D, i, X, U, P, DU, moved, nbr, cnt, stride, prm, dt, p_max):
 
 
 @njit(parallel=True, **KW)
-def commit_density(D, N, DU, n_act, dt):
+def _commit_density_loop(D, N, DU, n_act, dt):
     """``continuity``: n^{k+1} = n^k + dt dn/dt of the active fluid (the rate from ``density``)."""
     for i in prange(n_act):
         N[i] += dt * DU[D, i]
@@ -200,7 +212,7 @@ def commit_density(D, N, DU, n_act, dt):
 
 # -- 3. wall pressures, smoothing, neighbourhood minimum ---------------------------------------------
 @njit(parallel=True, **KW)
-def walls(D, X, P, nbr, cnt, stride, prm, acc):
+def _walls_loop(D, X, P, nbr, cnt, stride, prm, acc):
     """Wall-particle pressures ``nf <= i < n_list`` (``_wall_one``)."""
     for i in prange(prm.n_fluid, prm.n_list):
         _wall_one(D, i, X, P, nbr, cnt, stride, prm, acc)
@@ -225,7 +237,7 @@ def _wall_one(D, i, X, P, nbr, cnt, stride, prm, acc):
 
 
 @njit(parallel=True, **KW)
-def smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm):
+def _smooth_loop(D, X, P, PS, nbr, cnt, stride, n_act, prm):
     """Pressure smoothing of the active fluid (after the wall pressures): new values into ``PS``
     first, so that every average reads the unsmoothed pressures."""
     re = prm.re_gradient
@@ -239,7 +251,7 @@ def smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm):
 
 
 @njit(parallel=True, **KW)
-def pmin(D, X, P, Pmin, nbr, cnt, stride, n_act, prm):
+def _pmin_loop(D, X, P, Pmin, nbr, cnt, stride, n_act, prm):
     """``Pmin[i]`` = the neighbourhood minimum of P of the active fluid and the wall rows."""
     nf, n_list = prm.n_fluid, prm.n_list
     re = prm.re_gradient
@@ -286,7 +298,7 @@ def _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, s
 
 
 @njit(parallel=True, **KW)
-def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+def _correct_loop(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 4 at x**: returns (largest speed m/s, number of non-finite speeds, largest squared
     move m^2, number of particles outside the domain, flagged in ``outflag``)."""
     vmax = 0.0
@@ -302,9 +314,8 @@ def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n
     return vmax, bad, dmax, out
 
 
-
 @njit(parallel=True, **KW)
-def shift(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
+def _shift_loop(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
     """Particle shifting (``physics.density``, ``shifting.model = "fickian"``) at x^{k+1}: the shifts
     of every active fluid particle first (into ``DU[:D]``, so that all read the unshifted
     positions), then applied; with the continuity density n follows the hydrostatic gradient.
@@ -334,3 +345,97 @@ def shift(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
             N[i] += dn
         dmax = max(dmax, disp)
     return dmax
+
+
+# -- the passes, by name (each unpacks the records for its parallel loop) -------------------------------
+@njit(inline="always", **KW)
+def predict(D, W, f, lists, n_act, prm, dt, terms):
+    """Pass 1 at x^k (``f.x``, ``f.u``; x*, u* into ``f.x2``, ``f.u2``) over the active fluid
+    ``i < n_act``; returns the largest squared move of x* since the last build (m^2)."""
+    return _predict_loop(D, W, f.x, f.u, f.x2, f.u2, f.xref, lists.nbr, lists.cnt, lists.stride, n_act, prm, dt,
+                         terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def density(D, W, f, lists, n_act, prm, dt, terms):
+    """Pass 2 at x* (``f.x2``): n, P and the fixed collision's velocity changes of every active
+    fluid particle; returns the number of particles that collide."""
+    return _density_loop(D, W, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, n_act, prm,
+                         dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def density_rows(D, W, f, lists, rows, n_rows, prm, dt, terms):
+    """n and P (no collision) at ``f.x2`` of the particles ``rows[:n_rows]`` (parallel)."""
+    _density_rows_loop(D, W, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, rows, n_rows,
+                       prm, dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def density_rows_serial(D, W, f, lists, rows, n_rows, prm, dt, terms):
+    """``density_rows`` without a parallel region (a handful of rows)."""
+    _density_rows_serial_loop(D, W, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, rows,
+                              n_rows, prm, dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def collide(D, f, lists, n_act, prm, dt):
+    """The dynamic collision at x* (``f.x2``), after the density pass; returns the number of
+    particles moved."""
+    return _collide_loop(D, f.x2, f.u2, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, n_act, prm, dt)
+
+
+@njit(inline="always", **KW)
+def commit_density(D, f, n_act, dt):
+    """``continuity``: n^{k+1} = n^k + dt dn/dt of the active fluid."""
+    _commit_density_loop(D, f.n, f.du, n_act, dt)
+
+
+@njit(inline="always", **KW)
+def walls(D, f, lists, prm, acc):
+    """Wall-particle pressures at x** (``f.x2``); ``acc`` the moving walls' accelerations."""
+    _walls_loop(D, f.x2, f.p, lists.nbr, lists.cnt, lists.stride, prm, acc)
+
+
+@njit(inline="always", **KW)
+def smooth(D, f, lists, n_act, prm):
+    """Pressure smoothing of the active fluid at x** (``f.x2``; scratch ``f.ps``)."""
+    _smooth_loop(D, f.x2, f.p, f.ps, lists.nbr, lists.cnt, lists.stride, n_act, prm)
+
+
+@njit(inline="always", **KW)
+def pmin(D, f, lists, n_act, prm):
+    """The neighbourhood minimum of P at x** (``f.x2``) into ``f.pmin``."""
+    _pmin_loop(D, f.x2, f.p, f.pmin, lists.nbr, lists.cnt, lists.stride, n_act, prm)
+
+
+@njit(inline="always", **KW)
+def correct(D, W, f, lists, n_act, prm, dt, terms):
+    """Pass 4 at x** (``f.x2``, ``f.u2``; x^{k+1}, u^{k+1} into ``f.x``, ``f.u``): returns (largest
+    speed, non-finite speeds, largest squared move, particles outside the domain)."""
+    return _correct_loop(D, W, f.x2, f.u2, f.x, f.u, f.xref, f.outflag, f.ids, f.p, f.pmin, lists.nbr, lists.cnt,
+                         lists.stride, n_act, prm, dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def shift(D, f, lists, n_act, prm):
+    """Particle shifting at x^{k+1} (``f.x``); returns the largest squared move since the build."""
+    return _shift_loop(D, f.x, f.xref, f.n, f.du, lists.nbr, lists.cnt, lists.stride, n_act, prm)
+
+
+#: The passes of a step, in order, once: (name, function, takes the wall model's code W). Every
+#: pass takes ``D`` (and ``W``) first, then the records and numbers its own doc names; the callers
+#: with D and W as compile-time constants (``emps.stepper.warmup.literal_passes``) are made from it.
+STAGES = (
+    ("predict", predict, True),
+    ("density", density, True),
+    ("density_rows", density_rows, True),
+    ("density_rows_serial", density_rows_serial, True),
+    ("collide", collide, False),
+    ("commit_density", commit_density, False),
+    ("walls", walls, False),
+    ("smooth", smooth, False),
+    ("pmin", pmin, False),
+    ("correct", correct, True),
+    ("shift", shift, False),
+)

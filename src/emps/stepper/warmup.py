@@ -48,58 +48,24 @@ def passes_in_background(case) -> subprocess.Popen | None:
     return proc
 
 
+def literal(fn, D: int, W: int, takes_w: bool):
+    """``fn`` (a pass of ``passes.STAGES``) with D (and W) as constants (numba literals), as the
+    driver calls it, callable from Python."""
+    if takes_w:
+        @njit
+        def call(*args):
+            return fn(D, W, *args)
+    else:
+        @njit
+        def call(*args):
+            return fn(D, *args)
+    return call
+
+
 def literal_passes(D: int, W: int) -> SimpleNamespace:
-    """Each pass with D and W as constants (numba literals), as the driver calls it, callable from
-    Python (the warm-up here, ``benchmarks/profile_step.py``)."""
-
-    @njit
-    def predict(X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
-        return passes.predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp)
-
-    @njit
-    def density(X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
-        return passes.density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp)
-
-    @njit
-    def density_rows(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
-        passes.density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp)
-
-    @njit
-    def density_rows_serial(X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
-        passes.density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp)
-
-    @njit
-    def collide(X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
-        return passes.collide(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt)
-
-    @njit
-    def commit_density(N, DU, n_act, dt):
-        passes.commit_density(D, N, DU, n_act, dt)
-
-    @njit
-    def shift(X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
-        return passes.shift(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm)
-
-    @njit
-    def walls(X, P, nbr, cnt, stride, prm, acc):
-        passes.walls(D, X, P, nbr, cnt, stride, prm, acc)
-
-    @njit
-    def smooth(X, P, PS, nbr, cnt, stride, n_act, prm):
-        passes.smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm)
-
-    @njit
-    def pmin(X, P, Pmin, nbr, cnt, stride, n_act, prm):
-        passes.pmin(D, X, P, Pmin, nbr, cnt, stride, n_act, prm)
-
-    @njit
-    def correct(X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
-        return passes.correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt,
-                              wf, wi, wp)
-
-    return SimpleNamespace(predict=predict, density=density, density_rows=density_rows,
-                           density_rows_serial=density_rows_serial, collide=collide, commit_density=commit_density, shift=shift,
-                           walls=walls, smooth=smooth, pmin=pmin, correct=correct)
+    """Every pass of ``passes.STAGES`` with D and W as constants, by name (the warm-up here,
+    ``benchmarks/profile_step.py``)."""
+    return SimpleNamespace(**{name: literal(fn, D, W, takes_w) for name, fn, takes_w in passes.STAGES})
 
 
 def compile_passes(case) -> None:
@@ -114,27 +80,30 @@ def compile_passes(case) -> None:
     wall = WALL_MODELS[case.wall.model](case)
     p = Particles.from_blocks(fluid_particles(case), *wall.build())
     params = RunParameters.from_case(case, wall.total_layers)
-    e = Engine(p, params, wall)
+    e = Engine(p, params, terms)
     k = literal_passes(e.d, wall.code)
     none = np.int64(0)  # the passes run over no particle: only their compilation is wanted
     empty = e.prm._replace(n_fluid=0, n_list=0)  # (the wall pass loops over n_fluid..n_list)
-    dt = 0.0
-    k.predict(p.xt, p.ut, e.X2, e.U2, e.Xref, e.nbr, e.cnt, e.stride, none, e.prm, dt, e.wf, e.wi, e.wp)
-    k.density(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, none, e.prm, dt,
-              e.wf, e.wi, e.wp)
-    for rows in (k.density_rows, k.density_rows_serial):
-        rows(e.X2, e.U2, p.number_density, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, e.alist, none,
-             e.prm, dt, e.wf, e.wi, e.wp)
-    k.collide(e.X2, e.U2, p.pressure, e.DU, e.moved, e.nbr, e.cnt, e.stride, none, e.prm, dt)
-    k.commit_density(p.number_density, e.DU, none, dt)
-    k.shift(p.xt, e.Xref, p.number_density, e.DU, e.nbr, e.cnt, e.stride, none, e.prm)
-    k.walls(e.X2, p.pressure, e.nbr, e.cnt, e.stride, empty, e.mv[6])
-    place_moving(e.d, e.X2, e.U2, e.mv, 0.0, e.nf)
-    copy_moving(p.xt, p.ut, e.X2, e.U2, e.mv)
-    k.smooth(e.X2, p.pressure, e.ps, e.nbr, e.cnt, e.stride, none, e.prm)
-    k.pmin(e.X2, p.pressure, e.pmin, e.nbr, e.cnt, e.stride, none, empty)
-    k.correct(e.X2, e.U2, p.xt, p.ut, e.Xref, e.outflag, p.ids, p.pressure, e.pmin, e.nbr, e.cnt, e.stride, none,
-              e.prm, dt, e.wf, e.wi, e.wp)
+    f, lists, wd, dt = e.fields, e.lists, e.term_data, 0.0
+    #: each pass's arguments after D (and W), in the order of ``passes.STAGES``
+    args = {
+        "predict": (f, lists, none, e.prm, dt, wd),
+        "density": (f, lists, none, e.prm, dt, wd),
+        "density_rows": (f, lists, e.work.alist, none, e.prm, dt, wd),
+        "density_rows_serial": (f, lists, e.work.alist, none, e.prm, dt, wd),
+        "collide": (f, lists, none, e.prm, dt),
+        "commit_density": (f, none, dt),
+        "walls": (f, lists, empty, e.motion.acc),
+        "smooth": (f, lists, none, e.prm),
+        "pmin": (f, lists, none, empty),
+        "correct": (f, lists, none, e.prm, dt, wd),
+        "shift": (f, lists, none, e.prm),
+    }
+    for name, _, _ in passes.STAGES:
+        getattr(k, name)(*args[name])
+        if name == "walls":
+            place_moving(e.d, f.x2, f.u2, e.motion, 0.0, e.nf)
+            copy_moving(f.x, f.u, f.x2, f.u2, e.motion)
 
 
 def main() -> int:

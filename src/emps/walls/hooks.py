@@ -35,8 +35,27 @@ Adding a wall model: one module with the model class (``build``, ``total_layers`
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numpy as np
 from numba import types
 from numba.extending import overload
+
+
+class TermData(NamedTuple):
+    """A wall model's data as the step carries it (``engine_data()``): the hooks' ``wf``, ``wi``,
+    ``wp``. A model without terms gets small zero arrays and an empty record (``no_term_data``).
+    (``p`` is a tuple in a tuple: the passes hand ``wp`` to their parallel loops by itself, as numba's
+    parallel loops take no nested tuple: numba issues 4846, 10139.)"""
+
+    f: np.ndarray  #: float64 2-D: tables, geometry
+    i: np.ndarray  #: int64 2-D
+    p: tuple  #: the model's constants (a named tuple of numbers)
+
+
+def no_term_data(params) -> TermData:
+    """The ``TermData`` of a wall model without terms (its hooks read nothing)."""
+    return TermData(np.zeros((8, 8)), np.zeros((2, 32), np.int64), params)
 
 from emps.walls import WALL_TERMS
 

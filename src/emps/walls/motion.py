@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["KIND_KEYS", "MovingWalls", "motion_law", "place_moving"]
+__all__ = ["KIND_KEYS", "Motion", "MovingWalls", "motion_law", "place_moving"]
 
 #: the keys each kind needs and takes (the schema's check; ``axis`` is needed in 3D only)
 KIND_KEYS = {
@@ -53,6 +53,19 @@ KIND_KEYS = {
 H_MAX = 1e-3  #: s, the largest table step
 PER_PERIOD = 1000  #: table steps per period (and per Goring duration) at least
 N_COLS = 12  #: table columns: s (3), theta, s' (3), theta', s'' (3), theta''
+
+
+class Motion(NamedTuple):
+    """The moving walls as the compiled step reads them (``MovingWalls.engine``; empty arrays
+    without ``[[motion]]``: ``NO_MOTION``)."""
+
+    slot: np.ndarray  #: int64 ``[m]``: the moving particles' slots
+    body: np.ndarray  #: int64 ``[m]``: the part (motion entry) of each
+    ref: np.ndarray  #: m, positions at rest ``[3, m]``
+    xref: np.ndarray  #: m, positions at the last list build ``[d, m]``
+    tab: np.ndarray  #: the motion tables ``[parts, samples, N_COLS]``
+    meta: np.ndarray  #: per part: table step h, rows, hinge (3), axis (3)
+    acc: np.ndarray  #: m/s^2, the wall particles' accelerations ``[d, n_wall]`` (empty: walls at rest)
 
 
 class Law(NamedTuple):
@@ -297,13 +310,19 @@ def body_states(tab, meta, t):
     return out
 
 
-@njit(parallel=True, cache=True)
+@njit(inline="always", cache=True)
 def place_moving(D, X, U, mv, t, nf):
+    """Put every moving particle where its part is at time t (s) (``_place_loop``); ``mv`` the
+    ``Motion`` record."""
+    return _place_loop(D, X, U, mv.slot, mv.body, mv.ref, mv.xref, mv.tab, mv.meta, mv.acc, t, nf)
+
+
+@njit(parallel=True, cache=True)
+def _place_loop(D, X, U, slot, body, ref, xref, tab, meta, acc, t, nf):
     """Put every moving particle where its part is at time t (s): position into ``X``, velocity
     into ``U``, the wall particles' accelerations into ``mv``'s acceleration array (rows of the wall
     slots ``nf..``, for their pressure); returns the largest squared move (m^2) of a moving particle
     since the last list build (``mv``'s reference positions)."""
-    slot, body, ref, xref, tab, meta, acc = mv
     m = slot.shape[0]
     if m == 0:
         return 0.0
@@ -348,10 +367,14 @@ def place_moving(D, X, U, mv, t, nf):
     return dmax
 
 
-@njit(parallel=True, cache=True)
+@njit(inline="always", cache=True)
 def copy_moving(X, U, X2, U2, mv):
-    """The moving particles' positions and velocities from (X2, U2) into (X, U)."""
-    slot = mv[0]
+    """The moving particles' positions and velocities from (X2, U2) into (X, U) (``mv``: ``Motion``)."""
+    _copy_loop(X, U, X2, U2, mv.slot)
+
+
+@njit(parallel=True, cache=True)
+def _copy_loop(X, U, X2, U2, slot):
     for q in prange(slot.shape[0]):
         i = slot[q]
         for k in range(X.shape[0]):
@@ -362,22 +385,21 @@ def copy_moving(X, U, X2, U2, mv):
 @njit(cache=True)
 def mark_moving_built(X, mv):
     """Remember the moving particles' positions at a list build (``mv``'s reference positions)."""
-    slot, xref = mv[0], mv[3]
+    slot, xref = mv.slot, mv.xref
     for q in range(slot.shape[0]):
         for k in range(X.shape[0]):
             xref[k, q] = X[k, slot[q]]
 
 
-def NO_MOTION(d: int) -> tuple:
-    """The ``MovingWalls.engine`` tuple of a case without moving walls (empty arrays)."""
-    return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((3, 0)), np.zeros((d, 0)),
-            np.zeros((0, 2, N_COLS)), np.zeros((0, 8)), np.zeros((d, 0)))
+def NO_MOTION(d: int) -> Motion:
+    """The ``Motion`` of a case without moving walls (empty arrays)."""
+    return Motion(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((3, 0)), np.zeros((d, 0)),
+                  np.zeros((0, 2, N_COLS)), np.zeros((0, 8)), np.zeros((d, 0)))
 
 
 class MovingWalls:
-    """The moving particles of a case: ``engine`` is the tuple the compiled step reads (slots
-    ``[m]``, body of each ``[m]``, positions at rest ``[3, m]``, positions at the last list build
-    ``[d, m]``, tables, table meta, wall accelerations ``[d, n_wall]``); empty without ``[[motion]]``."""
+    """The moving particles of a case: ``engine`` is the ``Motion`` record the compiled step reads;
+    empty arrays without ``[[motion]]``."""
 
     def __init__(self, case, wall, n_fluid: int, n_wall: int, x_rest: np.ndarray):
         d = case.case.dim
@@ -401,13 +423,13 @@ class MovingWalls:
             self.engine = NO_MOTION(d)
             return
         tab, meta = motion_tables(laws, float(case.time.end))
-        self.engine = (slot, body, ref, np.zeros((d, len(slot))), tab, meta, np.zeros((d, n_wall)))
+        self.engine = Motion(slot, body, ref, np.zeros((d, len(slot))), tab, meta, np.zeros((d, n_wall)))
 
     def describe(self) -> list[dict]:
         """Each moving part with its particle count and the largest displacement of its table (m)."""
         if not self.n:
             return []
-        slot, body, tab = self.engine[0], self.engine[1], self.engine[4]
+        body, tab = self.engine.body, self.engine.tab
         return [{"part": p, "particles": int(np.count_nonzero(body == b)),
                  "max_displacement_m": float(np.abs(tab[b, :, :3]).max()),
                  "max_angle_deg": float(np.degrees(np.abs(tab[b, :, 3]).max()))} for b, p in enumerate(self.parts)]
