@@ -1,9 +1,9 @@
 """The CUDA kernels of one E-MPS step: the passes of ``emps.stepper.passes`` one thread per particle.
 
 Each kernel is a thin loop body around the *same* per-particle functions as the CPU passes
-(``passes._predict_one``, ``_density_one``, ``_wall_one``, ``_collide_one``, ``_correct_one``;
-``physics.pairs.smoothed_pressure``; ``physics.operators.minimum_row``;
-``physics.density.offset_sums``; ``neighbours.celllists.cell_of`` and ``_build_row``) and the
+(``passes._predict_one``, ``_density_one``, ``_wall_one``, ``_collide_one``, ``_correct_one``,
+``_shift_one``, ``_shifted_one``; ``driver.move_collided``; ``physics.pairs.smoothed_pressure``;
+``physics.operators.minimum_row``; ``neighbours.celllists.cell_of`` and ``_build_row``) and the
 *same* step control (``emps.stepper.control``: ``begin_step``, ``after_predict``,
 ``after_collisions``, ``end_step``, ``too_far``, ``rebuild_due``), turned into device functions
 from their Python source by ``emps.gpu.shared.device``. They take the step's state by name, as the
@@ -38,10 +38,10 @@ from numba import cuda, float64
 from emps.gpu.shared import device, simulated
 from emps.neighbours.celllists import _build_row, cell_of
 from emps.particles import OUT
-from emps.physics.density import DENSITY_CONTINUITY, offset_sums
 from emps.physics.operators import minimum_row
 from emps.physics.pairs import smoothed_pressure
 from emps.stepper import passes
+from emps.stepper.driver import move_collided
 from emps.stepper.control import (LEFT_DOMAIN, REBUILD, STOP, UNSTABLE, after_collisions, after_predict, begin_step,
                                   end_step, rebuild_due, too_far)
 from emps.stepper.state import CLOCK
@@ -153,7 +153,9 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
     smoothed = device(smoothed_pressure)
     minimum = device(minimum_row)
     collide_one = device(passes._collide_one)
-    shift_sums = device(offset_sums)
+    shift_one = device(passes._shift_one)
+    shifted_one = device(passes._shifted_one)
+    collided_move = device(move_collided)
     cell = device(cell_of)
     build_row = device(_build_row)
     begin = device(begin_step)
@@ -324,12 +326,7 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
         c = clock[0]
         v = 0.0
         if c["halt"] == 0 and counts[HITS] > 0 and i < c["n_act"] and moved[i]:
-            dt = c["dt"]
-            for k in range(D):
-                X2[k, i] += dt * DU[k, i]
-                U2[k, i] += DU[k, i]
-                dx = X2[k, i] - Xref[k, i]
-                v += dx * dx
+            v = collided_move(D, i, X2, U2, Xref, DU, c["dt"])
         m = block_max(sh, v)
         if cuda.threadIdx.x == 0:
             part[0, cuda.blockIdx.x] = m
@@ -441,40 +438,21 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
     @cuda.jit
     def shift_sums_k(f, lists, prm, clock, counts):
         """``passes.shift``, first half: every shift from the unshifted positions."""
-        X, DU = f.x, f.du
-        nbr, cnt, stride = lists.nbr, lists.cnt, lists.stride
         i = cuda.grid(1)
         c = clock[0]
         if c["halt"] != 0 or counts[OUT_COUNT] != 0 or i >= c["n_act"]:
             return
-        re = prm.re_density
-        a = i * stride
-        s, g0, g1, g2 = shift_sums(D, i, X, nbr, a, a + cnt[2, i], re, re * re, 2)
-        keep = s >= prm.n_surface
-        k = -prm.shift_coef
-        DU[0, i] = k * g0 if keep else 0.0
-        DU[1, i] = k * g1 if keep else 0.0
-        if D > 2:
-            DU[2, i] = k * g2 if keep else 0.0
+        shift_one(D, i, f.x, f.du, lists.nbr, lists.cnt, lists.stride, prm)
 
     @cuda.jit
     def shift_apply(f, prm, clock, counts, part):
         """``passes.shift``, second half: the shifts applied; the largest move since the build."""
-        X, Xref, N, DU = f.x, f.xref, f.n, f.du
         sh = cuda.shared.array(TPB, float64)
         i = cuda.grid(1)
         c = clock[0]
         disp = 0.0
         if c["halt"] == 0 and counts[OUT_COUNT] == 0 and i < c["n_act"]:
-            dn = 0.0
-            for k in range(D):
-                X[k, i] += DU[k, i]
-                h = prm.hn0 if k == 0 else (prm.hn1 if k == 1 else prm.hn2)
-                dn += h * DU[k, i]
-                dx = X[k, i] - Xref[k, i]
-                disp += dx * dx
-            if prm.density_model == DENSITY_CONTINUITY:
-                N[i] += dn
+            disp = shifted_one(D, i, f.x, f.xref, f.n, f.du, prm)
         m = block_max(sh, disp)
         if cuda.threadIdx.x == 0:
             part[2, cuda.blockIdx.x] = m

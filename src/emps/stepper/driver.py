@@ -45,14 +45,21 @@ def _apply_collisions(f, n_act, dt, mlist):
         if moved[i]:
             mlist[k] = i
             k += 1
-            disp = 0.0
-            for c in range(D):
-                X2[c, i] += dt * DU[c, i]
-                U2[c, i] += DU[c, i]
-                dx = X2[c, i] - Xref[c, i]
-                disp += dx * dx
-            dmax = max(dmax, disp)
+            dmax = max(dmax, move_collided(D, i, X2, U2, Xref, DU, dt))
     return k, dmax
+
+
+@njit(inline="always", cache=True, error_model="numpy")
+def move_collided(D, i, X2, U2, Xref, DU, dt):
+    """x** = x* + dt du, u** = u* + du of colliding particle i; returns its squared move since the
+    last list build (m^2). (The CPU's serial loop and the GPU's kernel call it.)"""
+    disp = 0.0
+    for c in range(D):
+        X2[c, i] += dt * DU[c, i]
+        U2[c, i] += DU[c, i]
+        dx = X2[c, i] - Xref[c, i]
+        disp += dx * dx
+    return disp
 
 
 @njit(cache=True)

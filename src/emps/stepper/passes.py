@@ -320,31 +320,44 @@ def _shift_loop(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
     of every active fluid particle first (into ``DU[:D]``, so that all read the unshifted
     positions), then applied; with the continuity density n follows the hydrostatic gradient.
     Returns the largest squared move since the last list build (m^2)."""
-    re = prm.re_density
-    re2 = re * re
-    c = -prm.shift_coef
     for i in prange(n_act):
-        a = i * stride
-        s, g0, g1, g2 = offset_sums(D, i, X, nbr, a, a + cnt[2, i], re, re2, 2)
-        keep = s >= prm.n_surface  # (the free surface is not shifted)
-        DU[0, i] = c * g0 if keep else 0.0
-        DU[1, i] = c * g1 if keep else 0.0
-        if D > 2:
-            DU[2, i] = c * g2 if keep else 0.0
-    h = (prm.hn0, prm.hn1, prm.hn2)
+        _shift_one(D, i, X, DU, nbr, cnt, stride, prm)
     dmax = 0.0
     for i in prange(n_act):
-        dn = 0.0
-        disp = 0.0
-        for k in range(D):
-            X[k, i] += DU[k, i]
-            dn += h[k] * DU[k, i]
-            dx = X[k, i] - Xref[k, i]
-            disp += dx * dx
-        if prm.density_model == DENSITY_CONTINUITY:
-            N[i] += dn
-        dmax = max(dmax, disp)
+        dmax = max(dmax, _shifted_one(D, i, X, Xref, N, DU, prm))
     return dmax
+
+
+@njit(inline="always", **KW)
+def _shift_one(D, i, X, DU, nbr, cnt, stride, prm):
+    """The shift of fluid particle i, -A l0^2 (2d/n0) grad n from the unshifted positions, into
+    ``DU[:D, i]`` (0 on the free surface, which is not shifted)."""
+    re = prm.re_density
+    c = -prm.shift_coef
+    a = i * stride
+    s, g0, g1, g2 = offset_sums(D, i, X, nbr, a, a + cnt[2, i], re, re * re, 2)
+    keep = s >= prm.n_surface
+    DU[0, i] = c * g0 if keep else 0.0
+    DU[1, i] = c * g1 if keep else 0.0
+    if D > 2:
+        DU[2, i] = c * g2 if keep else 0.0
+
+
+@njit(inline="always", **KW)
+def _shifted_one(D, i, X, Xref, N, DU, prm):
+    """Fluid particle i moved by its shift ``DU[:D, i]``; with the continuity density n follows the
+    hydrostatic gradient. Returns the squared move since the last list build (m^2)."""
+    h = (prm.hn0, prm.hn1, prm.hn2)
+    dn = 0.0
+    disp = 0.0
+    for k in range(D):
+        X[k, i] += DU[k, i]
+        dn += h[k] * DU[k, i]
+        dx = X[k, i] - Xref[k, i]
+        disp += dx * dx
+    if prm.density_model == DENSITY_CONTINUITY:
+        N[i] += dn
+    return disp
 
 
 # -- the passes, by name (each unpacks the records for its parallel loop) -------------------------------

@@ -12,6 +12,7 @@ missing itself.
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import subprocess
@@ -50,16 +51,14 @@ def passes_in_background(case) -> subprocess.Popen | None:
 
 def literal(fn, D: int, W: int, takes_w: bool):
     """``fn`` (a pass of ``passes.STAGES``) with D (and W) as constants (numba literals), as the
-    driver calls it, callable from Python."""
-    if takes_w:
-        @njit
-        def call(*args):
-            return fn(D, W, *args)
-    else:
-        @njit
-        def call(*args):
-            return fn(D, *args)
-    return call
+    driver calls it, callable from Python. Its argument list is the pass's own, read from its
+    signature (numba inlines no call with ``*args``)."""
+    names = list(inspect.signature(fn.py_func).parameters)[2 if takes_w else 1:]
+    consts = "D, W" if takes_w else "D"
+    src = f"def call({', '.join(names)}):\n    return fn({consts}, {', '.join(names)})\n"
+    scope = {"fn": fn, "D": D, "W": W}
+    exec(src, scope)  # noqa: S102 (a wrapper made from the pass's own parameter names)
+    return njit(scope["call"])
 
 
 def literal_passes(D: int, W: int) -> SimpleNamespace:
@@ -80,7 +79,7 @@ def compile_passes(case) -> None:
     wall = WALL_MODELS[case.wall.model](case)
     p = Particles.from_blocks(fluid_particles(case), *wall.build())
     params = RunParameters.from_case(case, wall.total_layers)
-    e = Engine(p, params, terms)
+    e = Engine(p, params, wall)
     k = literal_passes(e.d, wall.code)
     none = np.int64(0)  # the passes run over no particle: only their compilation is wanted
     empty = e.prm._replace(n_fluid=0, n_list=0)  # (the wall pass loops over n_fluid..n_list)
