@@ -215,7 +215,7 @@ def test_nan_stops_the_run_naming_step_particle_and_neighbourhood(tmp_path, monk
     def nan_velocity():  # particle 40 gets a NaN velocity at step 30
         slot[0] = sim.particles.slots_in_input_order()[40]  # the stepper re-sorts the fluid
         sim.particles.u[slot[0], 0] = np.nan
-        sim.umax = float("nan")  # what the corrector gives when a speed is NaN
+        sim.engine.clock["umax"] = float("nan")  # what the corrector gives when a speed is NaN
 
     _advance_then(sim, monkeypatch, 30, nan_velocity)
     r = sim.run(tmp_path, progress=False)

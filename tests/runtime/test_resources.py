@@ -52,7 +52,8 @@ def test_estimate_counts_particles_exactly_and_bounds_the_arrays(name, over):
     # every array the particles and the engine hold (x and u are views of xt and ut)
     held = {id(a): a for a in [p.xt, p.ut, p.kind, p.pressure, p.number_density, p.ids]}
     held.update({id(a): a for a in vars(eng).values() if isinstance(a, np.ndarray)})
-    held.update({id(a): a for a in vars(eng.grid).values() if isinstance(a, np.ndarray)})
+    for record in (eng.fields, eng.work, eng.lists, eng.grid, eng.term_data, eng.motion):  # the step's state
+        held.update({id(a): a for a in record if isinstance(a, np.ndarray)})
     assert sum(a.nbytes for a in held.values()) <= est.run_bytes
 
 

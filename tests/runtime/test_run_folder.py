@@ -74,14 +74,14 @@ def test_a_locked_folder_is_refused_and_a_stale_lock_taken_over(tmp_path, capsys
 
 def test_the_folder_says_running_with_its_case_before_the_first_step(tmp_path, monkeypatch):
     seen = {}
-    steps = RunLoop._steps
+    steps = RunLoop._time_loop
 
     def look(self, bar):
         seen["summary"] = json.loads((self.out / "summary.json").read_text())
         seen["lock"] = (self.out / "run.lock").read_text().split()[0]
         return steps(self, bar)
 
-    monkeypatch.setattr(RunLoop, "_steps", look)
+    monkeypatch.setattr(RunLoop, "_time_loop", look)
     r = emps.run("dambreak", out=tmp_path, overrides={"resolution.l0": 0.024, "time.end": 0.01, "output.vtu": False,
                                                       "output.snapshots": False, "pressure.delta": 0.3})
     s = seen["summary"]
@@ -95,9 +95,9 @@ def test_validate_from_refuses_a_run_that_did_not_complete(tmp_path, capsys):
                                                       "output.snapshots": False}))
     advance = sim.advance_engine
 
-    def then_stop(*a, **kw):  # Ctrl-C after the first engine call
-        advance(*a, **kw)
-        sim.stop.request()
+    def then_stop(*a, stop=None, **kw):  # Ctrl-C after the first engine call (the loop's signal flag)
+        advance(*a, stop=stop, **kw)
+        stop.request()
 
     sim.advance_engine = then_stop
     assert sim.run(tmp_path, progress=False).status == "interrupted"

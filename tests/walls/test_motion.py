@@ -14,7 +14,7 @@ from emps.case.schema import CaseError, load_case
 from emps.cli import main
 from emps.runtime import checkpoint
 from emps.runtime.simulation import Simulation
-from emps.walls.motion import body_states, goring, motion_law, motion_tables, place_moving
+from emps.walls.motion import Motion, body_states, goring, motion_law, motion_tables, place_moving
 
 from oracle import check_lists_exact as _check_exact
 
@@ -122,7 +122,7 @@ def test_rigid_placement_keeps_distances_and_differentiates(d):
     def placed(t):
         X, U = np.zeros((d, 40)), np.zeros((d, 40))
         acc = np.zeros((d, 40))
-        mv = (np.arange(40, dtype=np.int64), np.zeros(40, np.int64), ref, np.zeros((d, 40)), tab, meta1, acc)
+        mv = Motion(np.arange(40, dtype=np.int64), np.zeros(40, np.int64), ref, np.zeros((d, 40)), tab, meta1, acc)
         place_moving(d, X, U, mv, t, 0)
         return X, U, acc.copy()
 
