@@ -1,7 +1,10 @@
-import numpy as np
-import pytest
+from emps.cache import configure
 
-from oracle import brute_force_pairs
+configure()  # numba's cache folder before compiled code is imported (oracle, the tests; emps/cache.py)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from oracle import brute_force_pairs  # noqa: E402
 
 
 def lattice(dim: int, half: int, l0: float = 1.0, jitter: float = 0.0, seed: int = 0):

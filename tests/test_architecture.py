@@ -11,7 +11,7 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 #: the layers of docs/architecture.md, bottom first; a package may import its own layer and those below
 LAYERS = [
-    {"errors", "particles"},
+    {"errors", "particles", "cache", "_version"},
     {"physics"},
     {"geometry", "neighbours"},
     {"walls"},
@@ -93,6 +93,23 @@ def test_no_package_imports_one_above_it():
     up = [(m, n) for m, deps in _imports(mods).items() for n in deps
           if LEVEL[_package(n)] > LEVEL[_package(m)]]
     assert not up, "imports of a higher layer: " + ", ".join(f"{a} -> {b}" for a, b in up)
+
+
+def test_no_module_imports_the_package_face():
+    """Inside src/emps nothing imports from ``emps`` itself (its ``__init__``: the Python API, at the
+    top): ``from emps import X`` of a name that is not a submodule, or a bare ``import emps``. (The
+    layer test cannot see it: ``emps`` is every module's ancestor.)"""
+    mods = _modules()
+    hits = []
+    for m, f in mods.items():
+        if m == "emps":
+            continue
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module == "emps":
+                hits += [f"{m}: from emps import {a.name}" for a in node.names if f"emps.{a.name}" not in mods]
+            elif isinstance(node, ast.Import):
+                hits += [f"{m}: import emps" for a in node.names if a.name == "emps" and a.asname is None]
+    assert not hits, "imports of the package face: " + ", ".join(hits)
 
 
 def _code_lines(f: Path) -> dict[int, str]:

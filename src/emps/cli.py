@@ -15,27 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from emps.case.schema import CaseError
-
-
-def one_line(text: str) -> str:
-    """``text`` with every character that could break or hide a line (newlines, controls) escaped."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"emps: error: {one_line(message)}\n")
-        raise SystemExit(2)
+from emps._version import __version__
+from emps.cache import configure
+from emps.errors import ArgumentParser, CaseError, one_line
 
 
 def _parser() -> argparse.ArgumentParser:
-    from emps import __version__
     from emps.validation import VALIDATORS
 
-    p = _Parser(prog="emps", description="Explicit MPS solver for free-surface flow")
+    p = ArgumentParser(prog="emps", description="Explicit MPS solver for free-surface flow")
     p.add_argument("--version", action="version", version=f"emps {__version__}")
-    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", parser_class=ArgumentParser)
     r = sub.add_parser("run", help="run a case")
     r.add_argument("case", nargs="?", help="built-in case name or path to a .toml case file "
                    "(with --resume: optional, and it must be the case of the run)")
@@ -319,6 +309,7 @@ def cmd_bench(args) -> int:
 
 
 def main(argv=None) -> int:
+    configure()  # (before the first import of compiled code: emps/cache.py)
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()

@@ -1,4 +1,4 @@
-"""Box obstacles (``geometry.obstacles``, walls/obstacles.py) with both wall models: no fluid
+"""Box obstacles (``geometry.obstacles``) with both wall models: no fluid
 inside a box, wall particles filling it to the wall's depth, the one-layer wall's planar faces
 (distances against brute force) and its removed layers (number density equal to the multi-layer
 wall's around the box, also for a box off the tank's lattice, and the direct sum over the removed

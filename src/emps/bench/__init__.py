@@ -211,12 +211,6 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        sys.stderr.write(f"emps: error: {message}\n")
-        raise SystemExit(2)
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--case", default="dambreak", choices=BENCH_CASES,
                    help="dambreak (2D, default) or dambreak3d (SPHERIC Test 2, 3D)")
@@ -330,7 +324,11 @@ def main_bench(args) -> int:
 
 
 def main(argv=None) -> int:
-    ap = _Parser(prog="python -m emps.bench")
+    from emps.cache import configure
+    from emps.errors import ArgumentParser
+
+    configure()  # (before the first import of compiled code: emps/cache.py)
+    ap = ArgumentParser(prog="python -m emps.bench")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--host-check", type=int, help=argparse.SUPPRESS)
     add_arguments(ap)

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emps import __version__
+from emps._version import __version__
 from emps.case.schema import Case, CaseError, load_case, resolved
 from emps.outputs.files import _fsync_dir
 from emps.stepper.driver import J_SINCE

@@ -31,9 +31,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from emps import __version__
+from emps._version import __version__
 from emps.runtime import checkpoint
 from emps.case.schema import resolved
+from emps.errors import one_line
 from emps.runtime.interrupt import StopRequest
 from emps.runtime.results import RunResult, RunUnstable, clear_run_folder
 from emps.outputs.files import CsvWriter, LineWriter, write_json
@@ -100,10 +101,6 @@ def announce_compile(case, progress: bool = True) -> None:
     if kind not in _ANNOUNCED and cache_is_cold(case.case.dim, WALL_MODELS[case.wall.model].code):
         _ANNOUNCED[kind] = time.perf_counter()
         _compile_note(case)
-
-
-def one_line(text) -> str:
-    return " ".join(str(text).split())
 
 
 def _relative(path, folder: Path) -> str | None:

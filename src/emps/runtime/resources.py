@@ -105,7 +105,7 @@ def estimate_memory(case: Case) -> MemoryEstimate:
     layers = _wall_layers(case)
     box = math.prod(n + 2 * layers for n in n_in[:-1]) * (n_in[-1] + layers)
     n_wall = box - math.prod(n_in) if math.isfinite(box) else math.inf  # (inf - inf would be NaN)
-    # obstacles: at most every cell of each box is a wall or dummy particle (walls/obstacles.py)
+    # obstacles: at most every cell of each box is a wall or dummy particle (geometry/obstacles.py)
     n_wall += sum(math.prod(_cells(hi - lo, l0) for lo, hi in zip(b.min, b.max)) for b in case.geometry.obstacles)
     # walls from geometry (geometry.layers): at most every node of each one's box and its layers
     n_wall += sum(math.prod(_cells(hi - lo + 2 * layers * l0, l0) for lo, hi in zip(*_wall_box(case, w)))

@@ -34,8 +34,10 @@ class Simulation:
     ``engine`` (``emps.stepper.engine.Engine``) is the stepper."""
 
     def __init__(self, case: Case):
+        from emps.cache import configure
         from emps.runtime.resources import check_memory
 
+        configure()  # numba's cache folder, before anything compiles (emps/cache.py)
         check_memory(case)  # refuse a case too big for the machine before any array exists
         self.case = case
         self.wall = WALL_MODELS[case.wall.model](case)

@@ -139,8 +139,10 @@ def compile_passes(case) -> None:
 
 def main() -> int:
     """``python -m emps.stepper.warmup`` with the resolved case as JSON on stdin."""
+    from emps.cache import configure
     from emps.case.schema import load_case
 
+    configure()  # (inherited from the first process; by hand: emps/cache.py)
     compile_passes(load_case(json.loads(sys.stdin.read())))
     return 0
 

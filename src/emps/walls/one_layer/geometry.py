@@ -152,7 +152,7 @@ class WallGeometry:
 
     def add_box_obstacle(self, lo, hi, wall_layers: int, total_layers: int, exposed=None) -> None:
         """A solid box ``[lo, hi]`` (m) inside the fluid, re-meshed at l0 on its own lattice
-        (cells ``lo + (i + 1/2) l0``, a whole number per axis; ``walls.obstacles``). ``exposed``:
+        (cells ``lo + (i + 1/2) l0``, a whole number per axis; ``geometry.obstacles``). ``exposed``:
         per axis, whether the lower and upper faces meet the fluid; by default all do but the
         bottom of a box standing on the floor (``lo[-1] = 0``). Unexposed faces get no element
         and the layers are counted from the exposed faces only, so that they do not overlap the
