@@ -48,8 +48,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sweep", help="a folder written by emps sweep hydrostatic")
     a = ap.parse_args(argv)
-    from emps.validation import metrics as M
     from emps.validation import VALIDATORS
+    from emps.validation import metrics as M
     from emps.validation.rundata import RunData
 
     val = VALIDATORS["hydrostatic"]

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from emps.validation.reference import load_reference
 from emps.validation import metrics as M
 from emps.validation.cases import IMPACT_THRESHOLD, IMPACT_WINDOW, LOB_PRESSURE, _lob_scales
+from emps.validation.reference import load_reference
 from emps.validation.rundata import RunData
 
 WIDTHS_MS = (0, 2, 5, 10, 20)  # 0: the record as sampled

@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from emps.runtime import checkpoint
 from emps.outputs.vtu import read_vtu_points
+from emps.runtime import checkpoint
 
 
 def emps_cmd(*args) -> list[str]:

@@ -57,17 +57,19 @@ def seawall_profile(n_arc: int = 8) -> np.ndarray:
 
 def _ear_clip(p: np.ndarray) -> list[tuple[int, int, int]]:
     """Triangles (vertex indices, counter-clockwise) of a simple counter-clockwise polygon."""
-    cross = lambda o, a, b: (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
     idx, tris = list(range(len(p))), []
     while len(idx) > 3:
         for k in range(len(idx)):
-            i, j, l = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
-            if cross(p[i], p[j], p[l]) <= 0:  # a reflex (or flat) corner is no ear
+            i, j, n = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
+            if cross(p[i], p[j], p[n]) <= 0:  # a reflex (or flat) corner is no ear
                 continue
-            if any(cross(p[i], p[j], p[m]) >= 0 and cross(p[j], p[l], p[m]) >= 0 and cross(p[l], p[i], p[m]) >= 0
-                   for m in idx if m not in (i, j, l)):
+            if any(cross(p[i], p[j], p[m]) >= 0 and cross(p[j], p[n], p[m]) >= 0 and cross(p[n], p[i], p[m]) >= 0
+                   for m in idx if m not in (i, j, n)):
                 continue
-            tris.append((i, j, l))
+            tris.append((i, j, n))
             idx.pop(k)
             break
         else:

@@ -14,7 +14,6 @@ import time
 import numba
 import numpy as np
 
-
 CLOCK = time.perf_counter
 
 

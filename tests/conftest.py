@@ -4,6 +4,7 @@ configure()  # numba's cache folder before compiled code is imported (oracle, th
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+
 from oracle import brute_force_pairs  # noqa: E402
 
 

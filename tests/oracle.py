@@ -31,7 +31,6 @@ One step (docs/method.md, "Time step"):
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np

@@ -51,7 +51,7 @@ def test_short_dam_break_end_to_end(tmp_path):
 def test_cases_lists_builtins(capsys):
     assert main(["cases"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert any(l.startswith("dambreak ") for l in out) and any(l.startswith("hydrostatic ") for l in out)
+    assert any(line.startswith("dambreak ") for line in out) and any(line.startswith("hydrostatic ") for line in out)
 
 
 BAD = [

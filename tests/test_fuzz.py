@@ -21,8 +21,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from emps.cli import main
 from emps.case.schema import Case, load_case, resolved
+from emps.cli import main
 
 BOUND = ["--set", "time.max_steps=3", "--set", "output.snapshots=false", "--set", "output.animation=false"]
 FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow],

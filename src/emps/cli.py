@@ -86,12 +86,11 @@ def cmd_cases(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from emps.runtime.checkpoint import CheckpointError
     from emps.case.schema import load_case
-    from emps.runtime.simulation import Simulation
-
+    from emps.runtime.checkpoint import CheckpointError
     from emps.runtime.loop import announce_compile, interruptible
     from emps.runtime.results import refuse_existing
+    from emps.runtime.simulation import Simulation
 
     if args.resume is not None:
         if args.out is not None:

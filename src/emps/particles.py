@@ -60,7 +60,7 @@ class Particles:
         slots[self.ids] = np.arange(self.n_total)
         return slots
 
-    def in_input_order(self) -> "Particles":
+    def in_input_order(self) -> Particles:
         """A copy with every array in the original particle order (for outputs)."""
         o = self.slots_in_input_order()
         q = Particles(self.x[o], self.u[o], self.kind[o], self.n_fluid, self.n_wall, self.n_dummy)
@@ -69,7 +69,7 @@ class Particles:
         return q
 
     @classmethod
-    def from_blocks(cls, fluid: np.ndarray, wall: np.ndarray, dummy: np.ndarray) -> "Particles":
+    def from_blocks(cls, fluid: np.ndarray, wall: np.ndarray, dummy: np.ndarray) -> Particles:
         d = fluid.shape[1]
         x = np.concatenate([fluid, wall.reshape(-1, d), dummy.reshape(-1, d)]).astype(np.float64)
         kind = np.concatenate([

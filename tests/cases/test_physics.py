@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import emps
-from emps.validation.reference import hydrostatic_error
 from emps.particles import FLUID
+from emps.validation.reference import hydrostatic_error
 
 
 @pytest.mark.parametrize("model", ["linear", "hyperbolic"])

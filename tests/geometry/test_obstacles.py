@@ -12,10 +12,10 @@ from scipy.spatial import cKDTree
 
 from emps import Simulation, load_case
 from emps.case.schema import CaseError
+from emps.geometry.obstacles import obstacle_boxes
 from emps.particles import OUT
 from emps.walls.one_layer import terms as T
 from wall_elements import element_distances, engine_density, input_order, removed_density
-from emps.geometry.obstacles import obstacle_boxes
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 L0 = 0.02

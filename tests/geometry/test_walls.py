@@ -14,7 +14,7 @@ from emps.cli import main
 from emps.geometry.slope import slope_plane
 from emps.geometry.transform import place
 from emps.particles import DUMMY, FLUID, WALL
-from emps.walls.particles import ParticleWall
+from emps.walls.multilayer import ParticleWall
 
 MARIN_BOX = {"name": "box", "kind": "solid", "file": "meshes/box_obstacle.stl",  # (relative to the built-in case)
              "scale": [0.16, 0.40, 0.16], "translation": [0.66, 0.30, 0.0]}

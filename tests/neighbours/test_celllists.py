@@ -16,7 +16,8 @@ import pytest
 from emps import Simulation, load_case
 from emps.particles import DUMMY, FLUID, OUT, WALL
 from emps.stepper.driver import J_NACT, J_NMOVED, J_PHASE, PAUSE, REBUILD
-from oracle import brute_force_pairs, check_lists_exact as _check_exact, list_segments as _rows
+from oracle import check_lists_exact as _check_exact
+from oracle import list_segments as _rows
 
 COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False}
 SMALL_SKIN = {**COARSE, "neighbours.interval": 40, "neighbours.skin": 0.2}

@@ -246,7 +246,7 @@ def test_a_full_disk_on_forces_csv_fails_cleanly_and_resumes_identically(tmp_pat
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(fd, data)
 
-    ref = _short(tmp_path / "ref")
+    _short(tmp_path / "ref")
     monkeypatch.setattr(files, "_write_all", write_all)
     r = _short(tmp_path / "full")
     assert r.status == "failed" and "forces.csv" in r.summary["message"]

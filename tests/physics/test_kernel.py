@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from emps.physics.kernel import LatticeConstants, in_support, initial_number_density, laplacian_lambda, weight, weight_np
+from emps.physics.kernel import (
+    LatticeConstants,
+    in_support,
+    initial_number_density,
+    laplacian_lambda,
+    weight,
+    weight_np,
+)
 
 # Values quoted in the issue (computed from the lattice definition, 5 significant digits).
 KNOWN = [(3.5, 2, 25.892, 3.0337), (2.1, 2, 6.5397, None), (2.1, 3, 14.419, None)]

@@ -11,8 +11,15 @@ import pytest
 from numba import njit
 
 from emps.physics.kernel import LatticeConstants
-from emps.physics.operators import (GRADIENT_MODELS, LAPLACIAN_MODELS, density_row, gradient_row, laplacian_coefficient,
-                                    laplacian_row, minimum_row)
+from emps.physics.operators import (
+    GRADIENT_MODELS,
+    LAPLACIAN_MODELS,
+    density_row,
+    gradient_row,
+    laplacian_coefficient,
+    laplacian_row,
+    minimum_row,
+)
 from emps.physics.pairs import carried_average, collision_row, smoothed_pressure
 
 RADII = [(2, 3.5), (2, 2.1), (3, 2.1), (3, 3.5)]

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import emps
-from emps.runtime import checkpoint
-from emps.cli import main
 from emps.case.schema import CaseError
+from emps.cli import main
+from emps.runtime import checkpoint
 
 SMALL = {"resolution.l0": 0.024, "time.end": 0.1, "output.snapshot_interval": 0.03}
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import emps
-from emps.runtime import checkpoint
 from emps.outputs import files
+from emps.runtime import checkpoint
 
 SMALL = {"resolution.l0": 0.024, "time.end": 0.1, "output.snapshot_interval": 0.03}
 ENOSPC = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))

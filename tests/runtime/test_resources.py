@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import emps
-from emps.runtime import resources
 from emps.case.schema import CaseError
+from emps.runtime import resources
 from emps.runtime.resources import check_memory, estimate_memory, parse_bytes
 
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import emps
-from emps.runtime import checkpoint
 from emps.outputs.vtu import read_vtu_points
+from emps.runtime import checkpoint
 
 CASE = {"resolution.l0": 0.024, "time.end": 0.25, "output.snapshot_interval": 0.1}
 SETS = [a for k, v in CASE.items() for a in ("--set", f"{k}={v}")]

@@ -304,7 +304,6 @@ def test_wall_velocities_enter_as_the_oracle_says(overrides):
     x, u, kind = _state(sim)
     o = p.slots_in_input_order()
     n_state, p_last = p.number_density[o].copy(), p.pressure[o].copy()
-    umax = sim.umax
     sim.advance_engine(math.inf, max_steps=1)
     ref = oracle.step(x, u, kind, prm, float(sim.engine.st[S_DT]), n_state=n_state, p_last=p_last)
     _compare(sim, ref, str(overrides))

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 import emps
-from emps.validation.reference import MM_FRONT_N2_2, load_reference
-from emps.particles import FLUID, WALL
 from emps.outputs.probes import LevelProbe, water_level
+from emps.particles import FLUID, WALL
 from emps.validation import VALIDATORS
 from emps.validation import metrics as M
 from emps.validation.cases import LOB_LEVEL, LOB_PRESSURE
+from emps.validation.reference import MM_FRONT_N2_2, load_reference
 from emps.validation.rundata import RunData
 
 

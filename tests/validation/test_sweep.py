@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from emps.cli import main
 from emps.case.schema import CaseError
+from emps.cli import main
 from emps.validation.sweep import parse_params, read_sweep_csv, sweep
 
 # a coarse, short hydrostatic tank (10 x 9 fluid particles, 0.05 s): a few seconds per variant

@@ -15,7 +15,6 @@ from emps.cli import main
 from emps.runtime import checkpoint
 from emps.runtime.simulation import Simulation
 from emps.walls.motion import body_states, goring, motion_law, motion_tables, place_moving
-
 from oracle import check_lists_exact as _check_exact
 
 G = [0.0, -9.8]
@@ -128,7 +127,9 @@ def test_rigid_placement_keeps_distances_and_differentiates(d):
 
     t = 0.6321
     X, U, A = placed(t)
-    dist = lambda Y: np.linalg.norm(Y[:, :, None] - Y[:, None, :], axis=0)
+    def dist(Y):
+        return np.linalg.norm(Y[:, :, None] - Y[:, None, :], axis=0)
+
     assert np.allclose(dist(X), dist(ref[:d]), atol=1e-14)
     # (the table is linear between samples: differences over whole samples, O(hs^2) ~ 1e-3 relative)
     hs = meta1[0, 0]

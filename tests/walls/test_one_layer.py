@@ -19,15 +19,15 @@ from numba import njit
 
 import emps
 from emps import Simulation, load_case
-from emps.geometry.lattice import tank_shell
 from emps.cli import main
+from emps.geometry.lattice import tank_shell
 from emps.particles import DUMMY, FLUID, WALL
 from emps.walls.one_layer import terms as T
 from emps.walls.one_layer.geometry import WallGeometry, polygon, segment
-from wall_elements import element_distances
-from emps.walls.one_layer.lattice import box_difference
 from emps.walls.one_layer.model import OneLayerWall
+from emps.walls.one_layer.tables import box_difference
 from emps.walls.one_layer.wallfit import WallPolynomial, classify, exact_density, fit, monomials, samples_from_exact
+from wall_elements import element_distances
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 QUIET = {"output.vtu": False, "output.snapshots": False}
@@ -289,7 +289,7 @@ def test_pressure_points_by_their_definition(dim, grad_model):
     at l0/2) of the first-layer wall pressures carried to x_i: in the bulk (closed form with the
     tabulated moments) and near the free surface beside a wall (explicit sum, clipped)."""
     sim = Simulation(_tank_case(dim, **{"wall.model": "one-layer"}))
-    p, nf, l0, prm = sim.particles, sim.particles.n_fluid, sim.l0, sim.params
+    nf, l0, prm = sim.particles.n_fluid, sim.l0, sim.params
     X, kind = _input_order(sim)
     x = X.T
     z_top = x[:nf, -1].max()

@@ -15,11 +15,11 @@ import pytest
 from numba import njit
 from scipy.spatial import cKDTree
 
-from wall_elements import engine_density, input_order, removed_density
 from emps import Simulation, load_case
 from emps.particles import OUT
 from emps.walls.one_layer import terms as T
 from emps.walls.one_layer.wallfit import classify
+from wall_elements import engine_density, input_order, removed_density
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 QUIET = {"output.vtu": False, "output.snapshots": False}

@@ -230,8 +230,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "wall only; reports the memory bandwidth it reaches against the GPU's peak)")
 
 
-def validate(args) -> None:
-    from emps.case.schema import CaseError
+def check_arguments(args) -> None:
+    """Fill in the defaults that depend on other arguments (sizes, walls) and raise ``CaseError``
+    (one line) for an argument out of range."""
+    from emps.errors import CaseError
     from emps.walls import WALL_MODELS
 
     cuda = getattr(args, "device", "cpu") == "cuda"
@@ -273,7 +275,7 @@ def validate(args) -> None:
 
 
 def main_bench(args) -> int:
-    validate(args)
+    check_arguments(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -343,7 +345,7 @@ def main(argv=None) -> int:
         print(json.dumps(run_one(c["l0"], c["radius"], c["wall"], c["threads"], c["steps"], c["warmup"],
                                  c.get("case", "dambreak"), c.get("device", "cpu"))))
         return 0
-    from emps.case.schema import CaseError
+    from emps.errors import CaseError
 
     try:
         return main_bench(args)

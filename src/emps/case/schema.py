@@ -550,7 +550,7 @@ class Case(Section):
 
     def _check_forces(self) -> None:
         """``output.forces`` and the moment points: known, unique part names (a forces.csv column each)."""
-        from emps.walls.particles import TANK_FACES, part_names
+        from emps.walls.multilayer import TANK_FACES, part_names
 
         d, oc = self.case.dim, self.output
         if oc.moment_point is not None and len(oc.moment_point) != d:

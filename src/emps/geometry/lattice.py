@@ -25,7 +25,7 @@ def layers_needed(radius: float) -> int:
 
 
 def total_layers(case) -> int:
-    """Wall + dummy layers of the multi-layer wall (``walls.particles``): those the largest radius
+    """Wall + dummy layers of the multi-layer wall (``walls.multilayer``): those the largest radius
     needs, or ``wall.layers``."""
     k = case.kernel
     if case.wall.layers is not None:

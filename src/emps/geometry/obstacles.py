@@ -11,7 +11,7 @@ they do not overlap the tank's own layers. The depth of a cell is its Chebyshev 
 cells, to the nearest exposed face (1 for the cells next to the fluid); corners and edges are
 filled, as the tank's corners are (``geometry.tank_shell``).
 
-- multi-layer wall (``walls.particles``): cells of depth ``<= wall_layers`` are WALL particles,
+- multi-layer wall (``walls.multilayer``): cells of depth ``<= wall_layers`` are WALL particles,
   deeper ones up to ``total_layers`` DUMMY particles; deeper cells are out of every fluid
   particle's reach and are left out;
 - one-layer wall (``walls.one_layer``): the depth-1 cells are its wall particles, depths

@@ -2,7 +2,7 @@
 ``forces.csv`` at every probe time (docs/method.md, "Forces on wall parts").
 
 The wall is made of particles (``wall.model = "particles"``); every wall particle belongs to one
-part (``emps.walls.particles.part_names``: the tank's faces, each box obstacle, each
+part (``emps.walls.multilayer.part_names``: the tank's faces, each box obstacle, each
 ``geometry.walls`` entry). The force of the fluid on a part is the reaction of the pair terms
 through which the part's wall particles act on the fluid in the step:
 
@@ -61,7 +61,6 @@ class ForceSet:
         self.wall_slot = self.slot[wall.part]  #: column block of each wall particle (-1: none)
         self.points = np.array([case.output.moment_point_of(n, d) for n in self.parts], dtype=np.float64).reshape(-1, d)
         comps = ["Fx", "Fy", "Fz"][:d] + (["Mz"] if d == 2 else ["Mx", "My", "Mz"])
-        self.n_values = len(comps)
         self.columns = [f"{n}.{c}" for n in self.parts for c in comps]
         p = params
         self.d, self.nf = d, n_fluid

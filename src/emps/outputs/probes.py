@@ -64,9 +64,9 @@ import numpy as np
 from numba import njit
 
 from emps.neighbours.celllists import bin_static
+from emps.particles import FLUID, WALL
 from emps.physics.kernel import weight
 from emps.physics.pairs import offset
-from emps.particles import FLUID, WALL
 
 # The probes are sampled from Python between calls of the compiled driver, up to 5000 times per
 # simulated second (the Lobovsky case), so their sums and the cluster search are compiled too.

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from emps.particles import DUMMY, FLUID, WALL
 from emps.outputs.files import atomic_write
+from emps.particles import DUMMY, FLUID, WALL
 
 
 def view_box(x: np.ndarray, kind: np.ndarray, l0: float, domain=None) -> tuple[np.ndarray, np.ndarray]:
@@ -154,13 +154,3 @@ class SnapshotWriter:
         if self.fig is not None:
             self.plt.close(self.fig)
             self.fig = None
-
-
-def write_snapshot(path: Path, particles, t: float, l0: float, pmax: float | None = None, title: str = "",
-                   domain=None) -> None:
-    """One picture (see ``SnapshotWriter``)."""
-    w = SnapshotWriter(l0, pmax, title, domain=domain)
-    try:
-        w.write(path, particles, t)
-    finally:
-        w.close()

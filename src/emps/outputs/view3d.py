@@ -6,7 +6,6 @@ run has the same frame; without it, the box of the particles shown."""
 
 from __future__ import annotations
 
-
 import matplotlib
 
 matplotlib.use("Agg")

@@ -28,7 +28,7 @@ from emps.stepper import driver, passes
 from emps.stepper.driver import J_BUILDS, J_EARLY, J_NACT, J_PHASE, J_SINCE, J_STEPS, N_SI, N_ST, REBUILD, S_DTMIN, S_T, S_UMAX
 from emps.stepper.params import step_params
 from emps.walls.motion import NO_MOTION, mark_moving_built, place_moving
-from emps.walls.particles import NO_WALL_PARAMS
+from emps.walls.multilayer import NO_WALL_PARAMS
 
 
 @lru_cache(maxsize=None)

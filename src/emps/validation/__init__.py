@@ -21,9 +21,9 @@ from emps.case.schema import Case, CaseError, load_case, read_case_dict
 from emps.outputs.files import atomic_write, write_json
 from emps.validation.base import Validator
 from emps.validation.cases import DamBreak, Hydrostatic, KoshizukaOka, Lobovsky
+from emps.validation.rundata import RunData
 from emps.validation.seawall import SeaWall
 from emps.validation.spheric2 import SphericTest2
-from emps.validation.rundata import RunData
 from emps.validation.wavecases import SolitaryRunup, WaveMaker
 
 #: the validated cases: case name -> its validator (one line per case)
@@ -40,10 +40,6 @@ class ValidationResult:
     metrics: dict[str, dict]
     out: Path
     run_dir: Path
-
-    @property
-    def failed_bounds(self) -> list[str]:
-        return [k for k, m in self.metrics.items() if m.get("pass") is False]
 
 
 def validator_for(case: str | Path | Case) -> Validator:

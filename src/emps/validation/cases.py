@@ -19,15 +19,14 @@ References (files in ``emps/data``, provenance in their headers):
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
-from emps.validation.reference import MM_FRONT_N2_2, load_reference
-from emps.particles import FLUID
 from emps.outputs.probes import PressureProbe
+from emps.particles import FLUID
 from emps.validation import metrics as M
 from emps.validation.base import PEAK_AVERAGE_S, Validator, _plt, _save, averaged_peak_metric, metric
+from emps.validation.reference import MM_FRONT_N2_2, load_reference
 from emps.validation.rundata import RunData
 
 KO_EXP = "koshizuka1995_exp_front_pysph.csv"
@@ -344,7 +343,9 @@ class Hydrostatic(Validator):
         L = case.geometry.tank[0]
         ys = np.linspace(0.0, h, self.n_profile)
         xs = np.linspace(0.0, L, self.n_profile)
-        probe = lambda pt: PressureProbe("p", pt, case.kernel.radius_gradient * l0, l0, rho, case.fluid.gravity)
+        def probe(pt):
+            return PressureProbe("p", pt, case.kernel.radius_gradient * l0, l0, rho, case.fluid.gravity)
+
         depth = [probe([0.5 * L, y]) for y in ys]
         bottom = [probe([x, 0.0]) for x in xs]
         pd, pb = np.zeros(len(ys)), np.zeros(len(xs))

@@ -25,7 +25,7 @@ class RunData:
     forces: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
-    def load(cls, run_dir: str | Path) -> "RunData":
+    def load(cls, run_dir: str | Path) -> RunData:
         """Read ``summary.json`` and ``probes.csv`` of an emps run folder; CaseError if it is not one."""
         run_dir = Path(run_dir)
         s_path = run_dir / "summary.json"
@@ -65,7 +65,7 @@ class RunData:
         out = [(float(t), self.run_dir / f) for t, f in re.findall(r'timestep="([^"]+)"[^>]*file="([^"]+)"', text)]
         return [(t, p) for t, p in sorted(out) if p.exists()]
 
-    def frame(self, path: Path) -> "Frame":
+    def frame(self, path: Path) -> Frame:
         x, fields = read_vtu_points(path)
         return Frame(x, fields, self.case.case.dim)
 

@@ -252,7 +252,7 @@ class SeaWall(Validator):
                                         f"gauges' mean levels {span} (0 for water at rest)"),
              "end_level_std": metric(float(levels.mean(axis=0).std()), "m", f"standard deviation in time of their mean "
                                      f"level {span} (0 for water at rest)")}
-        ref = f"reference: the hydrostatic load of still water at end_level on the placed mesh's seaward faces below it"
+        ref = "reference: the hydrostatic load of still water at end_level on the placed mesh's seaward faces below it"
         for comp, k in (("Fx", 0), ("Fz", 2)):
             w = M.window_stats(t, s[comp], t0, t1)
             m[f"{comp}_end_mean"] = metric(w["mean"], "N", f"mean {comp} on the sea wall {span}; {ref} (information "

@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from emps.validation.reference import load_reference
 from emps.validation import metrics as M
 from emps.validation.base import PEAK_AVERAGE_S, Validator, _plt, _save, averaged_peak_metric, metric
 from emps.validation.cases import curve_metric
+from emps.validation.reference import load_reference
 
 DATA = "spheric_test2_marin_dambreak_obstacle_exp.csv"
 PRESSURES = tuple(f"P{k}" for k in range(1, 9))

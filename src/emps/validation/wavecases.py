@@ -133,7 +133,8 @@ def ramp_envelope(tau, ramp: float):
     tau = np.asarray(tau, float)
     if ramp <= 0:
         return (tau >= 0).astype(float)
-    return np.where(tau <= 0, 0.0, np.where(tau >= ramp, 1.0, 0.5 * (1.0 - np.cos(np.pi * np.clip(tau, 0, ramp) / ramp))))
+    rising = 0.5 * (1.0 - np.cos(np.pi * np.clip(tau, 0, ramp) / ramp))
+    return np.where(tau <= 0, 0.0, np.where(tau >= ramp, 1.0, rising))
 
 
 # -- wavemaker ----------------------------------------------------------------------------------
@@ -175,8 +176,8 @@ class WaveMaker(Validator):
     def metrics(self, rd):
         s = self.setup(rd)
         t = rd.probes["t"]
-        m = {"kh": metric(s["kh"], "1", f"k h of the paddle's period T = {s['T']:g} s at the still depth h = {s['h']:.4g} m "
-                          "(linear dispersion relation)"),
+        m = {"kh": metric(s["kh"], "1", f"k h of the paddle's period T = {s['T']:g} s at the still depth "
+                          f"h = {s['h']:.4g} m (linear dispersion relation)"),
              "theory_height_m": metric(s["H"], "m", f"H = S (H/S)(kh), S = {s['S']:g} m: the piston transfer function "
                                        "2 (cosh 2kh - 1) / (sinh 2kh + 2kh) (Dean & Dalrymple)"),
              "steepness": metric(s["H"] / s["L"], "1", f"H/L of the theory's wave (L = {s['L']:.4g} m)"),
@@ -191,10 +192,13 @@ class WaveMaker(Validator):
             n = gg["name"]
             m[f"{n}_height_m"] = metric(z["H"], "m", f"{where}: mean zero up-crossing wave height (crest to trough)",
                                         reference=s["H"], relative=True)
-            m[f"{n}_period_s"] = metric(z["T"], "s", f"{where}: mean zero up-crossing period", reference=s["T"], relative=True)
+            m[f"{n}_period_s"] = metric(z["T"], "s", f"{where}: mean zero up-crossing period",
+                                        reference=s["T"], relative=True)
             m[f"{n}_height_harmonic_m"] = metric(2 * f["amplitude"], "m", f"{where}: twice the amplitude of the first "
-                                                 "harmonic fitted at the paddle's frequency", reference=s["H"], relative=True)
-            m[f"{n}_height_std_m"] = metric(z["H_std"], "m", f"{where}: standard deviation of the zero up-crossing heights")
+                                                 "harmonic fitted at the paddle's frequency",
+                                                 reference=s["H"], relative=True)
+            m[f"{n}_height_std_m"] = metric(z["H_std"], "m",
+                                            f"{where}: standard deviation of the zero up-crossing heights")
             m[f"{n}_n_waves"] = metric(z["n_waves"], "1", f"{where}: complete waves in the window")
             if z["n_waves"] >= 1:
                 heights.append(z["H"])
@@ -203,9 +207,9 @@ class WaveMaker(Validator):
             fits.append(f)
         span = f"over the {len(heights)} gauges with at least one complete wave in their steady window"
         H0, alpha = W.decay_fit(dist, heights)
-        m["height_at_paddle_m"] = metric(H0, "m", f"the wave height the paddle makes: the gauges' mean zero up-crossing "
-                                         f"heights fitted as H0 exp(-alpha x), x from the paddle's face, {span}; "
-                                         "reference: linear piston theory", reference=s["H"], relative=True,
+        m["height_at_paddle_m"] = metric(H0, "m", "the wave height the paddle makes: the gauges' mean zero "
+                                         "up-crossing heights fitted as H0 exp(-alpha x), x from the paddle's face, "
+                                         f"{span}; reference: linear piston theory", reference=s["H"], relative=True,
                                          bound=HEIGHT_BOUND)
         m["damping_per_m"] = metric(alpha, "1/m", "alpha of that fit: the waves' decay along the flume (the method's "
                                     "numerical damping of the propagation)")
@@ -215,7 +219,8 @@ class WaveMaker(Validator):
         m["period_s"] = metric(np.mean(periods) if periods else float("nan"), "s", f"mean wave period {span}; "
                                "reference: the paddle's period", reference=s["T"], relative=True, bound=PERIOD_BOUND)
         m["height_ratio_H_over_S"] = metric(m["height_m"]["value"] / s["S"] if heights else float("nan"), "1",
-                                            "measured H over the stroke S; reference: the piston transfer function at kh",
+                                            "measured H over the stroke S; reference: the piston transfer function "
+                                            "at kh",
                                             reference=s["H"] / s["S"], relative=True)
         if len(s["gauges"]) >= 2:
             a, b = s["gauges"][0], s["gauges"][-1]
@@ -226,9 +231,10 @@ class WaveMaker(Validator):
             fa2 = W.harmonic_fit(t, rd.probes[a["name"]] - s["h"], 1.0 / s["T"], t0, t1)
             fb2 = W.harmonic_fit(t, rd.probes[b["name"]] - s["h"], 1.0 / s["T"], t0, t1)
             L_ph = W.wavelength_from_phases(fa2["phase"], fb2["phase"], dx) if dx < s["L"] and t1 > t0 else float("nan")
-            m["wavelength_phase_m"] = metric(L_ph, "m", f"wavelength from the phase lag of the first harmonic (fitted at "
-                                             f"the paddle's frequency over {t0:.3g} <= t <= {t1:.3g} s, the two gauges' "
-                                             f"common window) between {a['name']} and {b['name']}, {dx:.3g} m apart: "
+            m["wavelength_phase_m"] = metric(L_ph, "m", "wavelength from the phase lag of the first harmonic "
+                                             "(fitted at the paddle's frequency over "
+                                             f"{t0:.3g} <= t <= {t1:.3g} s, the two gauges' common window) "
+                                             f"between {a['name']} and {b['name']}, {dx:.3g} m apart: "
                                              "L = 2 pi dx / lag; reference: linear dispersion at the paddle's period",
                                              reference=s["L"], relative=True)
         if periods:
@@ -252,12 +258,15 @@ class WaveMaker(Validator):
             for label, rd in runs:
                 s = self.setup(rd)
                 if gg["name"] in rd.probes:
-                    ax.plot(rd.probes["t"], (rd.probes[gg["name"]] - s["h"]) * 1000, lw=0.5, alpha=0.5, label=f"{label} (raw)")
-                    ax.plot(rd.probes["t"], self.filtered(rd, s, gg["name"]) * 1000, lw=1.0, label=f"{label} (low-passed)")
+                    ax.plot(rd.probes["t"], (rd.probes[gg["name"]] - s["h"]) * 1000, lw=0.5, alpha=0.5,
+                            label=f"{label} (raw)")
+                    ax.plot(rd.probes["t"], self.filtered(rd, s, gg["name"]) * 1000, lw=1.0,
+                            label=f"{label} (low-passed)")
             t = np.linspace(0, float(runs[0][1].probes["t"][-1]), 4000)
             tau = t - s0["start"]
             lag = (gg["x"] - s0["xp"]) / s0["cg"]
-            th = s0["H"] / 2 * ramp_envelope(tau - lag, s0["ramp"]) * np.cos(2 * np.pi * tau / s0["T"] - s0["k"] * (gg["x"] - s0["xp"]))
+            phase = 2 * np.pi * tau / s0["T"] - s0["k"] * (gg["x"] - s0["xp"])
+            th = s0["H"] / 2 * ramp_envelope(tau - lag, s0["ramp"]) * np.cos(phase)
             ax.plot(t, th * 1000, "k--", lw=0.8, label="linear theory (envelope carried at c_g)")
             ax.axvspan(gg["t0"], gg["t1"], color="0.9", zorder=0, label="analysis window")
             ax.set_ylabel(f"{gg['name']}: eta (mm)")
@@ -265,8 +274,8 @@ class WaveMaker(Validator):
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("t (s)")
         axes[0, 0].legend(fontsize=7, ncol=3)
-        fig.suptitle(f"Wave gauges against linear piston theory: T = {s0['T']:g} s, S = {s0['S']:g} m, h = {s0['h']:.3g} m, "
-                     f"H = {1000 * s0['H']:.1f} mm", fontsize=10)
+        fig.suptitle(f"Wave gauges against linear piston theory: T = {s0['T']:g} s, S = {s0['S']:g} m, "
+                     f"h = {s0['h']:.3g} m, H = {1000 * s0['H']:.1f} mm", fontsize=10)
         _save(fig, folder / "gauges.png")
         out = [("Wave gauges against linear piston theory", "gauges.png")]
         # measured height at each gauge against the theory
@@ -275,9 +284,10 @@ class WaveMaker(Validator):
             s = self.setup(rd)
             mm = self.metrics(rd)
             xs = [gg["x"] for gg in s["gauges"]]
-            ax.plot(xs, [mm[f"{gg['name']}_height_m"]["value"] or np.nan for gg in s["gauges"]], "o-", label=f"{label}: zero crossing")
-            ax.plot(xs, [mm[f"{gg['name']}_height_harmonic_m"]["value"] or np.nan for gg in s["gauges"]], "s:", mfc="none",
-                    label=f"{label}: first harmonic")
+            ax.plot(xs, [mm[f"{gg['name']}_height_m"]["value"] or np.nan for gg in s["gauges"]], "o-",
+                    label=f"{label}: zero crossing")
+            ax.plot(xs, [mm[f"{gg['name']}_height_harmonic_m"]["value"] or np.nan for gg in s["gauges"]], "s:",
+                    mfc="none", label=f"{label}: first harmonic")
             H0, alpha = mm["height_at_paddle_m"]["value"], mm["damping_per_m"]["value"]
             if H0 is not None and alpha is not None:
                 xx = np.linspace(s["xp"], max(xs), 50)
@@ -355,35 +365,38 @@ class SolitaryRunup(Validator):
         lim = W.synolakis_breaking_limit(s["cot"])
         m = {"depth_m": metric(s["d"], "m", "still-water depth d (the top of the initial fluid)"),
              "cot_beta": metric(s["cot"], "1", "cot beta of the beach"),
-             "target_H_over_d": metric(s["H"] / s["d"], "1", f"the paddle's target H/d (Goring's piston; the motion's depth "
-                                       f"{s['d_motion']:g} m)"),
+             "target_H_over_d": metric(s["H"] / s["d"], "1", "the paddle's target H/d (Goring's piston; the motion's "
+                                       f"depth {s['d_motion']:g} m)"),
              "breaking_limit_H_over_d": metric(lim, "1", "Synolakis' non-breaking limit 0.818 (cot beta)^(-10/9)"),
              "law_validity": metric(W.synolakis_validity(s["H"] / s["d"], s["cot"]), "1",
-                                    "sqrt(H/d) / (0.288 tan beta) at the target H: the law's asymptotic condition asks >> 1")}
+                                    "sqrt(H/d) / (0.288 tan beta) at the target H: the law's asymptotic condition "
+                                    "asks >> 1")}
         cr = self.crests(rd, s)
         for name, x, tc, hc in cr:
             where = f"gauge {name} at x = {x:g} m ({x - s['xp']:.3g} m from the paddle's face)"
             m[f"{name}_height_m"] = metric(hc, "m", f"{where}: crest level minus d (a sech^2 fitted to the pulse "
                                            "before the reflected wave returns)", reference=s["H"], relative=True)
             m[f"{name}_crest_time_s"] = metric(tc, "s", f"{where}: time of the fitted crest; reference: "
-                                               "Goring's target wave, its crest at the paddle's rest face at start + T/2, "
-                                               "moving at sqrt(g (d + H))",
+                                               "Goring's target wave, its crest at the paddle's rest face at "
+                                               "start + T/2, moving at sqrt(g (d + H))",
                                                reference=s["start"] + s["T"] / 2 + (x - s["xp"]) / s["c"])
         ok = [(x, tc, hc) for _, x, tc, hc in cr if math.isfinite(tc)]
         if len(ok) >= 2:
             xs, ts, hs = (np.array(v) for v in zip(*ok))
             cel = float(np.polyfit(ts, xs, 1)[0])
             Hm = float(np.mean(hs))
-            m["celerity_m_s"] = metric(cel, "m/s", f"least-squares slope of the {len(ok)} flat gauges' positions against "
-                                       f"their crest times; reference sqrt(g (d + H)) with H their mean crest height "
-                                       f"{Hm:.4g} m (with the target H: {W.solitary_celerity(s['H'], s['d'], s['g']):.4g} m/s)",
+            c_target = W.solitary_celerity(s["H"], s["d"], s["g"])
+            m["celerity_m_s"] = metric(cel, "m/s", f"least-squares slope of the {len(ok)} flat gauges' positions "
+                                       "against their crest times; reference sqrt(g (d + H)) with H their mean crest "
+                                       f"height {Hm:.4g} m (with the target H: {c_target:.4g} m/s)",
                                        reference=W.solitary_celerity(Hm, s["d"], s["g"]), relative=True)
-            m["height_change_along_flume"] = metric(hs[-1] / hs[0] - 1.0, "1", "crest height at the last flat gauge over "
-                                                    "the first's, minus 1 (the wave's decay along the flume)")
+            m["height_change_along_flume"] = metric(hs[-1] / hs[0] - 1.0, "1", "crest height at the last flat gauge "
+                                                    "over the first's, minus 1 (the wave's decay along the flume)")
         if ok:
             H_inc = ok[-1][2]
-            m["incident_height_m"] = metric(H_inc, "m", f"crest height above d at the flat gauge nearest the toe "
-                                            f"(x = {ok[-1][0]:g} m, {s['toe'] - ok[-1][0]:.3g} m before it): the H of the law",
+            m["incident_height_m"] = metric(H_inc, "m", "crest height above d at the flat gauge nearest the toe "
+                                            f"(x = {ok[-1][0]:g} m, {s['toe'] - ok[-1][0]:.3g} m before it): "
+                                            "the H of the law",
                                             reference=s["H"], relative=True)
         else:
             H_inc = float("nan")
@@ -392,18 +405,19 @@ class SolitaryRunup(Validator):
         k = int(np.nanargmax(r)) if np.isfinite(r).any() else 0
         R = float(r[k]) if np.isfinite(r).any() else float("nan")
         R_law = s["d"] * W.synolakis_runup(H_inc / s["d"], s["cot"]) if math.isfinite(H_inc) else float("nan")
-        m["runup_m"] = metric(R, "m", f"largest reading of the runup probe {s['runup_probe']!r} (the waterline's elevation "
-                              f"above still water, low-passed as the gauges, at t = {float(t[k]):.3g} s); reference: "
-                              "Synolakis (1987) R/d = 2.831 "
-                              "sqrt(cot beta) (H/d)^(5/4) at the incident height (incident_height_m)",
+        m["runup_m"] = metric(R, "m", f"largest reading of the runup probe {s['runup_probe']!r} (the waterline's "
+                              "elevation above still water, low-passed as the gauges, "
+                              f"at t = {float(t[k]):.3g} s); reference: Synolakis (1987) R/d = 2.831 sqrt(cot beta) "
+                              "(H/d)^(5/4) at the incident height (incident_height_m)",
                               reference=R_law, relative=True, bound=RUNUP_BOUND)
-        m["runup_vs_target_m"] = metric(R, "m", "the run-up against Synolakis' law at the paddle's target H (information: "
-                                        "includes the wave's generation and decay)",
+        m["runup_vs_target_m"] = metric(R, "m", "the run-up against Synolakis' law at the paddle's target H "
+                                        "(information: includes the wave's generation and decay)",
                                         reference=s["d"] * W.synolakis_runup(s["H"] / s["d"], s["cot"]), relative=True)
         m["runup_raw_max_m"] = metric(float(np.nanmax(raw)) if np.isfinite(raw).any() else float("nan"), "m",
                                       "largest raw reading of the runup probe (not low-passed: a bead's step counts)")
-        m["runup_at_rest_m"] = metric(float(raw[0]) if len(raw) else float("nan"), "m", "the runup probe's first reading, "
-                                      "still water (the lattice's wedge at the shoreline reads a little below 0)")
+        m["runup_at_rest_m"] = metric(float(raw[0]) if len(raw) else float("nan"), "m",
+                                      "the runup probe's first reading, still water (the lattice's wedge at the "
+                                      "shoreline reads a little below 0)")
         if math.isfinite(H_inc):
             m["incident_over_breaking_limit"] = metric(H_inc / s["d"] / lim, "1", "incident H/d over Synolakis' "
                                                        "non-breaking limit (below 1: the law applies)")
@@ -419,7 +433,8 @@ class SolitaryRunup(Validator):
             for label, rd in runs:
                 s = self.setup(rd)
                 if name in rd.probes:
-                    ax.plot(rd.probes["t"], (rd.probes[name] - s["d"]) * 1000, lw=0.5, alpha=0.5, label=f"{label} (raw)")
+                    ax.plot(rd.probes["t"], (rd.probes[name] - s["d"]) * 1000, lw=0.5, alpha=0.5,
+                            label=f"{label} (raw)")
                     ax.plot(rd.probes["t"], self.filtered(rd, s, rd.probes[name] - s["d"]) * 1000, lw=1.0,
                             label=f"{label} (low-passed)")
             t = np.linspace(0, float(runs[0][1].probes["t"][-1]), 3000)
@@ -430,7 +445,8 @@ class SolitaryRunup(Validator):
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("t (s)")
         axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"Solitary wave H = {1000 * s0['H']:.1f} mm over d = {s0['d']:.3g} m at the flat gauges", fontsize=10)
+        fig.suptitle(f"Solitary wave H = {1000 * s0['H']:.1f} mm over d = {s0['d']:.3g} m at the flat gauges",
+                     fontsize=10)
         _save(fig, folder / "gauges.png")
         out.append(("Solitary wave at the gauges against the target wave", "gauges.png"))
         # run-up

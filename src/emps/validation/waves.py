@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from emps.walls.motion import goring_duration, goring_path, goring_stroke, solitary_celerity, solitary_k  # noqa: F401  (the wave maker's, one copy)
 
 # -- linear waves -------------------------------------------------------------------------------

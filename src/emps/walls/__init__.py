@@ -11,8 +11,8 @@ Adding a wall model is one module with its class and one line here; the tests ru
 registry.
 """
 
+from emps.walls.multilayer import ParticleWall
 from emps.walls.one_layer.model import OneLayerWall
-from emps.walls.particles import ParticleWall
 
 WALL_MODELS = {cls.name: cls for cls in (ParticleWall, OneLayerWall)}
 #: code -> terms namespace, for the compile-time dispatch of ``emps.walls.hooks``

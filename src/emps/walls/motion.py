@@ -407,7 +407,7 @@ class MovingWalls:
         """Each moving part with its particle count and the largest displacement of its table (m)."""
         if not self.n:
             return []
-        slot, body, tab = self.engine[0], self.engine[1], self.engine[4]
+        body, tab = self.engine[1], self.engine[4]
         return [{"part": p, "particles": int(np.count_nonzero(body == b)),
                  "max_displacement_m": float(np.abs(tab[b, :, :3]).max()),
                  "max_angle_deg": float(np.degrees(np.abs(tab[b, :, 3]).max()))} for b, p in enumerate(self.parts)]

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from emps.geometry.lattice import cells, tank_shell
-from emps.walls.one_layer.lattice import box_difference, index_boxes_to_faces
+from emps.walls.one_layer.tables import box_difference, index_boxes_to_faces
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,7 @@ class WallGeometry:
 
     # -- builders ---------------------------------------------------------------------------------
     @classmethod
-    def tank(cls, tank, l0: float, wall_layers: int, total_layers: int) -> "WallGeometry":
+    def tank(cls, tank, l0: float, wall_layers: int, total_layers: int) -> WallGeometry:
         """The open-top tank ``[0, L_1] x ... x [0, L_d]`` re-meshed at l0 (as ``geometry.tank_shell``):
         side walls and floor as elements, its first lattice layer as particles, layers
         ``2..wall_layers`` (and ``wall_layers+1..total_layers``, density only) as virtual boxes."""

@@ -48,8 +48,8 @@ from emps.geometry.lattice import cells
 from emps.walls.one_layer import terms as T
 from emps.walls.one_layer.geometry import WallGeometry
 from emps.physics.operators import LAP_HIGHER, LAP_STANDARD
-from emps.walls.one_layer.lattice import default_nodes_per_l0, orthant_table
-from emps.walls.particles import layers_needed
+from emps.walls.one_layer.tables import default_nodes_per_l0, orthant_table
+from emps.walls.multilayer import layers_needed
 
 #: entries of ``WallData.prm``
 (P_L0, P_LAPSCALE, P_RHO, P_REG, P_FLOOR, P_DMIN, P_REST, P_BAND, P_POLY) = range(9)
@@ -72,7 +72,7 @@ class OneLayerWall:
         self.case = case
         self.l0 = case.resolution.l0
         self.dim = case.case.dim
-        # the multi-layer wall this one stands for (walls.particles: same derivation)
+        # the multi-layer wall this one stands for (walls.multilayer: same derivation)
         self.equivalent_wall_layers = layers_needed(max(k.radius_gradient, k.radius_laplacian))
         self.equivalent_total_layers = max(self.equivalent_wall_layers, layers_needed(k.radius_density))
         if case.wall.layers is not None:

@@ -5,7 +5,7 @@ neighbours of fluid particle ``i``; the model class (``walls.one_layer.model.One
 their data. Per particle, from its position, without per-particle buffers:
 
 - ``density``: the removed layers' number density Z_n (eq 19-21) at x* / x**, from the tabulated
-  orthant sums (``walls.one_layer.lattice``) or the report's fitted polynomials;
+  orthant sums (``walls.one_layer.tables``) or the report's fitted polynomials;
 - ``laplacian``: eq 26 with a wall at rest, ``(0 - u_i) Z_l(x_i)``, unscaled, at x^k;
 - ``gradient``: the removed layers as pressure points (eq 27-29), unscaled, at x**: in closed form
   from the tabulated moments G and M and the first-layer wall particles' pressures carried to

@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 #: relative errors are taken over samples with Z at least this fraction of n0 (Z -> 0 at the band's edge)
 REL_FLOOR = 0.01
 
@@ -97,7 +96,7 @@ class WallPolynomial:
                 "n_samples": {str(k): v for k, v in self.n_samples.items()}}
 
     @classmethod
-    def from_json(cls, data: dict) -> "WallPolynomial":
+    def from_json(cls, data: dict) -> WallPolynomial:
         p = cls(int(data["dim"]), float(data["radius_density"]), int(data["total_layers"]), source=data.get("source", ""))
         for key, c in data["coefficients"].items():
             k = int(key)

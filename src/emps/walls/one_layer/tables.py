@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit, prange
 
 from emps.physics.kernel import weight
-from emps.physics.operators import LAP_HIGHER, LAP_STANDARD, laplacian_weight
+from emps.physics.operators import laplacian_weight
 
 COMP_DENSITY, COMP_LAPLACIAN, COMP_G = 0, 1, 2
 #: table geometry ``tab`` (in units of l0): y0, h, n (nodes per axis), y_per, re_max, n_per_l0
@@ -99,8 +99,8 @@ def _fill_table(dim, n, y0, h, re_n, re_l, re_g, lap_model, mmax, table):
                         q = COMP_G + dim
                         for k in range(dim):
                             acc[COMP_G + k] += f * rel[k]
-                            for l in range(k, dim):
-                                acc[q] += f * rel[k] * rel[l]
+                            for m in range(k, dim):
+                                acc[q] += f * rel[k] * rel[m]
                                 q += 1
         for c in range(ncomp):
             table[node, c] = acc[c]
