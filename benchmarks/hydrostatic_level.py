@@ -53,7 +53,8 @@ def main(argv=None) -> int:
     from emps.validation.rundata import RunData
 
     val = VALIDATORS["hydrostatic"]
-    print(f"{'run':28s} {'mean (Pa)':>10s} {'error':>8s} {'fitted level':>12s} {'error':>8s} {'amplitude':>9s} {'residual':>8s}")
+    print(f"{'run':28s} {'mean (Pa)':>10s} {'error':>8s} {'fitted level':>12s} {'error':>8s} "
+          f"{'amplitude':>9s} {'residual':>8s}")
     for run in sorted(Path(a.sweep).iterdir()):
         if not (run / "summary.json").is_file():
             continue

@@ -6,7 +6,8 @@ point, at a few times, with its velocity, number density and pressure.
 
 Runs the case from the start on the fast engine (no outputs) and prints, at each time, the fluid
 particles inside the box of half-widths ``--box`` around ``--point`` (closest to the wall first),
-pressures in rho g H with H the height of the water column (as ``emps validate`` scales them). docs/validation.md, "Impact peaks".
+pressures in rho g H with H the height of the water column (as ``emps validate`` scales them).
+docs/validation.md, "Impact peaks".
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ def main(argv=None) -> int:
         for i in near[: a.rows]:
             pos = ", ".join(f"{v:.4f}" for v in x[i])
             vel = ", ".join(f"{v:+.2f}" for v in u[i])
-            print(f"  x = ({pos}) m  u = ({vel}) m/s  n/n0 = {n[i] / n0:.3f}  P = {p.pressure[i] / rho_g_h:.2f} rho g H")
+            print(f"  x = ({pos}) m  u = ({vel}) m/s  n/n0 = {n[i] / n0:.3f}  "
+                  f"P = {p.pressure[i] / rho_g_h:.2f} rho g H")
     return 0
 
 

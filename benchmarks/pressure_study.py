@@ -148,7 +148,8 @@ def figures(out: Path, cases, folder: Path) -> None:
         v = SHIPPED_LIKE.get(case)
         if v is None or not (out / case / v).exists() or not (out / case / "report").exists():
             continue
-        runs = [("report's E-MPS", RunData.load(out / case / "report")), (f"shipped ({v})", RunData.load(out / case / v))]
+        runs = [("report's E-MPS", RunData.load(out / case / "report")),
+                (f"shipped ({v})", RunData.load(out / case / v))]
         with tempfile.TemporaryDirectory() as tmp:
             for _, name in validator_for(case).overlay(runs, Path(tmp)):
                 shutil.copy(Path(tmp) / name, folder / f"{case}_{name}")

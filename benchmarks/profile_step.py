@@ -40,7 +40,8 @@ def main(argv=None):
                          "(one-layer: what the passes would cost if the wall functions were free; the whole step "
                          "is not timed then)")
     ap.add_argument("--cpu", action="store_true",
-                    help="time the calling thread's CPU time instead of wall time (with --threads 1: robust on a busy machine)")
+                    help="time the calling thread's CPU time instead of wall time "
+                         "(with --threads 1: robust on a busy machine)")
     a = ap.parse_args(argv)
     global CLOCK
     if a.cpu:
@@ -70,11 +71,17 @@ def main(argv=None):
     X, U = p.xt, p.ut
     rows = np.arange(n_act, dtype=np.int64)
     timings = {
-        "predict (Laplacian, u*, x*)": lambda: predict(X, U, eng.X2, eng.U2, eng.Xref, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi, wp),
-        "density (n, P, collision check)": lambda: density(eng.X2, eng.U2, p.number_density, p.pressure, eng.DU, eng.moved, eng.nbr, eng.cnt, st, n_act, prm, wf, wi, wp),
+        "predict (Laplacian, u*, x*)": lambda: predict(X, U, eng.X2, eng.U2, eng.Xref, eng.nbr, eng.cnt, st, n_act,
+                                                       prm, dt, wf, wi, wp),
+        "density (n, P, collision check)": lambda: density(eng.X2, eng.U2, p.number_density, p.pressure, eng.DU,
+                                                           eng.moved, eng.nbr, eng.cnt, st, n_act, prm, wf, wi, wp),
         "walls (wall pressure)": lambda: walls(eng.X2, p.pressure, eng.nbr, eng.cnt, st, prm),
-        "correct (gradient, u, x, checks)": lambda: correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref, eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt, st, n_act, prm, dt, wf, wi, wp),
-        "density of all rows (reference for a full recompute)": lambda: density_rows(eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows, n_act, prm, wf, wi, wp),
+        "correct (gradient, u, x, checks)": lambda: correct(eng.X2, eng.U2, eng.X2.copy(), eng.U2.copy(), eng.Xref,
+                                                            eng.outflag, p.ids, p.pressure, eng.pmin, eng.nbr, eng.cnt,
+                                                            st, n_act, prm, dt, wf, wi, wp),
+        "density of all rows (reference for a full recompute)": lambda: density_rows(
+            eng.X2, eng.U2, p.number_density.copy(), p.pressure.copy(), eng.DU, eng.moved, eng.nbr, eng.cnt, st, rows,
+            n_act, prm, wf, wi, wp),
     }
     res = {k: best(f, reps) for k, f in timings.items()}
     res["list rebuild (sort + lists)"] = best(lambda: eng.rebuild(), max(3, reps // 10))
@@ -86,7 +93,9 @@ def main(argv=None):
     if not a.without_wall_terms:
         res["whole step (driver, rebuilds included)"] = best(steps, 1) / step_reps
     pairs = int(eng.cnt[2, :n_act].sum())
-    print(f"dam break ({a.wall} wall{', terms off' if a.without_wall_terms else ''}) at step {a.steps}, l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
+    print(f"dam break ({a.wall} wall{', terms off' if a.without_wall_terms else ''}) at step {a.steps}, "
+          f"l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: "
+          f"{p.n_fluid} fluid + {p.n_wall} wall + "
           f"{p.n_dummy} dummy particles; list {pairs / n_act:.1f} entries per fluid row, stride {st}")
     print(f"{'pass':52s} {'us/call':>10s} {'ns/fluid':>9s} {'ns/entry':>9s}")
     for k, v in res.items():

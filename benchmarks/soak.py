@@ -75,7 +75,8 @@ def main(argv=None) -> int:
     res = sim.run(args.out, progress=False)
     samples.append({"wall_s": time.monotonic() - t0, "step": sim.steps, "t": sim.t, "rss_mb": rss_mb()})
     report = {
-        "command": "python benchmarks/soak.py --steps " + str(args.steps) + "".join(f" --set {o}" for o in args.overrides),
+        "command": "python benchmarks/soak.py --steps " + str(args.steps)
+                   + "".join(f" --set {o}" for o in args.overrides),
         "case": args.case, "status": res.status, "message": res.summary["message"], "steps": res.summary["steps"],
         "t_end_s": res.summary["t_end"], "n_out": res.summary["n_out"], "rss_before_run_mb": before,
         "samples": samples,

@@ -40,14 +40,16 @@ def main(argv=None) -> int:
                 depth = res.summary["parameters"]["geometry"]["fluid"][0]["max"][-1]
                 e = hydrostatic_error(pr["t"], pr["p_A"], rho, g, depth, 1.0, 3.0)
                 row["accuracy"] = (f"p_A mean {e['mean_Pa']:.0f} Pa ({e['relative_error']:+.1%} of rho g h = "
-                                   f"{e['theory_Pa']:.1f}), std {e['std_Pa']:.0f} Pa, max-min {e['peak_to_peak_Pa']:.0f} Pa")
+                                   f"{e['theory_Pa']:.1f}), std {e['std_Pa']:.0f} Pa, "
+                                   f"max-min {e['peak_to_peak_Pa']:.0f} Pa")
             else:
                 a = res.summary["parameters"]["geometry"]["fluid"][0]["max"][0]
                 e = front_error(pr["t"], pr["front"], a, 9.8)
                 row["accuracy"] = f"front RMS {e['rms_Z']:.3f}, bias {e['bias_Z']:+.3f} in Z ({e['n_points']} points)"
             rows.append(row)
             print(row, flush=True)
-    print("\n| case | wall model | status | particles | steps | loop time (s) | accuracy | left the domain (over the top) | f_imp activations |")
+    print("\n| case | wall model | status | particles | steps | loop time (s) | accuracy "
+          "| left the domain (over the top) | f_imp activations |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['case']} | {r['model']} | {r['status']} | {r['particles']} | {r['steps']} | {r['wall_s']:.1f} | "

@@ -70,7 +70,8 @@ def main(argv=None) -> int:
         print(f"\n{case}: {args.steps} steps, {threads} thread(s); particles: {a['particles']} "
               f"({a['fluid']} fluid + {a['wall']} wall + {a['dummy']} dummy) vs one-layer: {b['particles']} "
               f"({b['fluid']} fluid + {b['wall']} wall)\n")
-        print("| list interval | particles wall (s) | one-layer wall (s) | ratio | particles CPU (s) | one-layer CPU (s) | ratio |")
+        print("| list interval | particles wall (s) | one-layer wall (s) | ratio "
+              "| particles CPU (s) | one-layer CPU (s) | ratio |")
         print("|---|---|---|---|---|---|---|")
         for iv in args.intervals:
             a, b = sel[(iv, "particles")], sel[(iv, "one-layer")]

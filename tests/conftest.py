@@ -22,9 +22,9 @@ def lattice(dim: int, half: int, l0: float = 1.0, jitter: float = 0.0, seed: int
 
 class Lattice:
     """A lattice with its brute-force neighbour lists in the engine's flat form: the neighbours
-    of i are ``nbr[off[i]:off[i + 1]]`` (int32, ascending: ``oracle.brute_force_pairs``), every j != i closer than the radius
-    (times 1 + 1e-4, so that no lattice pair at exactly re is left to rounding: the operators
-    mask r >= re themselves)."""
+    of i are ``nbr[off[i]:off[i + 1]]`` (int32, ascending: ``oracle.brute_force_pairs``), every
+    j != i closer than the radius (times 1 + 1e-4, so that no lattice pair at exactly re is left to
+    rounding: the operators mask r >= re themselves)."""
 
     def __init__(self, x, centre, radius):
         self.x = x  #: [n, d]

@@ -436,8 +436,9 @@ def list_segments(eng, i):
 
 def check_lists_exact(sim):
     """Every list against brute force at the build positions (fluid: ``Xref``; moving walls: their
-    positions at the build, ``walls.motion``; other walls and dummies never move): the fluid rows list every non-OUT particle within r_list, fluid rows' fluid /
-    wall / dummy neighbours in their segments; wall rows their fluid neighbours, and their wall
+    positions at the build, ``walls.motion``; other walls and dummies never move): the fluid rows
+    list every non-OUT particle within r_list, fluid rows' fluid / wall / dummy neighbours in their
+    segments; wall rows their fluid neighbours, and their wall
     neighbours when the gradient needs P_min (``min``, ``cmps``). No duplicates, no OUT particle,
     no particle beyond r_list."""
     from emps.particles import DUMMY, FLUID, OUT, WALL

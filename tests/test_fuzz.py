@@ -44,7 +44,8 @@ def _keys(model: type[BaseModel], prefix: str = "") -> list[str]:
     out = []
     for name, f in model.model_fields.items():
         key = prefix + name
-        sub = [a for a in typing.get_args(f.annotation) or [f.annotation] if isinstance(a, type) and issubclass(a, BaseModel)]
+        sub = [a for a in typing.get_args(f.annotation) or [f.annotation]
+               if isinstance(a, type) and issubclass(a, BaseModel)]
         if sub:
             out += _keys(sub[0], key + ".")
         else:
@@ -198,7 +199,8 @@ BASES = {d: resolved(load_case(base_case(d))) for d in (2, 3)}
 
 
 def fuzz_case(anything):
-    return st.sampled_from([2, 3]).flatmap(lambda d: st.tuples(st.just(d), st.lists(edit(BASES[d], anything), max_size=3)))
+    return st.sampled_from([2, 3]).flatmap(
+        lambda d: st.tuples(st.just(d), st.lists(edit(BASES[d], anything), max_size=3)))
 
 
 def run_edited_case(case, drop=()):
@@ -219,17 +221,20 @@ def test_fuzzed_case_files_near_valid(case):
 
 @FUZZ
 @given(case=fuzz_case(anything=True),
-       drop=st.lists(st.sampled_from(["time", "fluid", "geometry", "probes", "output", "case", "resolution"]), max_size=2))
+       drop=st.lists(st.sampled_from(["time", "fluid", "geometry", "probes", "output", "case", "resolution"]),
+                     max_size=2))
 def test_fuzzed_case_files_anything(case, drop):
     run_edited_case(case, drop)
 
 
+#: lines of case files, valid and not, that the text fuzz strings together
+LINES = ["[time]", "end = 1", "[geometry]", "tank = [0.3, 0.2]", "[[geometry.fluid]]", "min = [0, 0]",
+         "max = [0.1, 0.1]", "[[probes]]", "name = 'p'", "kind = 'front'", "l0 = 0.05", "[resolution]", "= =", "[",
+         "\x00", 'a = "\\u00e9"', "dim = 3", "[case]"]
+
+
 @FUZZ
-@given(text=st.one_of(st.text(max_size=200),
-                      st.lists(st.sampled_from(["[time]", "end = 1", "[geometry]", "tank = [0.3, 0.2]", "[[geometry.fluid]]",
-                                                "min = [0, 0]", "max = [0.1, 0.1]", "[[probes]]", "name = 'p'",
-                                                "kind = 'front'", "l0 = 0.05", "[resolution]", "= =", "[", "\x00",
-                                                'a = "\\u00e9"', "dim = 3", "[case]"]), max_size=12).map("\n".join)))
+@given(text=st.one_of(st.text(max_size=200), st.lists(st.sampled_from(LINES), max_size=12).map("\n".join)))
 def test_fuzzed_case_file_text(text):
     check_outcome(*run_case_text(text, ["--set", "resolution.l0=0.05"]))
 
@@ -298,7 +303,8 @@ def test_strict_types_keep_integers_for_floats_and_python_containers():
     # scalars from the Python API are taken as lists and numbers
     import numpy as np
 
-    c = load_case("dambreak", {"time.end": 1, "geometry.tank": (np.float64(0.9), 1), "neighbours.interval": np.int64(6)})
+    c = load_case("dambreak", {"time.end": 1, "geometry.tank": (np.float64(0.9), 1),
+                               "neighbours.interval": np.int64(6)})
     assert c.time.end == 1.0 and c.geometry.tank == [0.9, 1.0] and c.neighbours.interval == 6
 
 

@@ -161,7 +161,8 @@ def main(argv=None) -> int:
     meta = {"command": "python benchmarks/peers/pysph_dambreak.py " + " ".join(sys.argv[1:]), "pysph": PYSPH,
             "steps": a.steps, "date": time.strftime("%Y-%m-%d %H:%M"), "load_average": os.getloadavg()}
     (out / "peers.json").write_text(json.dumps({"meta": meta, "results": rows}, indent=1) + "\n")
-    print(f"\n{'l0 (m)':>8s} {'thr':>3s} {'re/l0':>5s} {'emps N':>7s} {'emps M/s':>9s} {'PySPH N':>8s} {'PySPH M/s':>9s} {'ratio':>6s}")
+    print(f"\n{'l0 (m)':>8s} {'thr':>3s} {'re/l0':>5s} {'emps N':>7s} {'emps M/s':>9s} {'PySPH N':>8s} "
+          f"{'PySPH M/s':>9s} {'ratio':>6s}")
     for r in rows:
         print(f"{r['l0_m']:8.4f} {r['threads']:3d} {r['radius']:5.1f} {r['emps_particles']:7d} "
               f"{r['emps_particle_steps_per_s'] / 1e6:9.2f} {r['pysph_particles']:8d} "

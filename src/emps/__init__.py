@@ -9,8 +9,8 @@ from emps._version import __version__
 from emps.errors import CaseError
 
 #: the lazy part of the API: name -> the module that defines it
-_LAZY = {"load_case": "emps.case.schema", "RunResult": "emps.runtime.results", "Simulation": "emps.runtime.simulation",
-         "read_probes": "emps.runtime.simulation", "resume": "emps.runtime.simulation", "run": "emps.runtime.simulation"}
+_LAZY = {"load_case": "emps.case.schema", "RunResult": "emps.runtime.results",
+         **dict.fromkeys(("Simulation", "read_probes", "resume", "run"), "emps.runtime.simulation")}
 
 __all__ = ["CaseError", "RunResult", "Simulation", "load_case", "read_probes", "resume", "run", "__version__"]
 

@@ -37,7 +37,8 @@ def _parser() -> argparse.ArgumentParser:
                    "again when it has none (--set may change only time.end, time.max_steps, checkpoint.* and limits.*)")
     r.add_argument("--overwrite", action="store_true", help="replace the run already in the output folder")
     sub.add_parser("cases", help="list the built-in cases")
-    v = sub.add_parser("validate", help="run a built-in case (or read a finished run) and compare it with experiment/theory")
+    v = sub.add_parser("validate",
+                       help="run a built-in case (or read a finished run) and compare it with experiment/theory")
     v.add_argument("case", help=f"one of the validated cases: {', '.join(VALIDATORS)} (or a case file of that name)")
     v.add_argument("--out", help="output folder (default runs/<case>, or the --from folder)")
     v.add_argument("--from", dest="from_run", metavar="RUN_DIR",
@@ -185,7 +186,8 @@ def cmd_sweep(args) -> int:
                 progress=not args.quiet)
     bad = [r for r in res.rows if r["status"] != "completed"]
     if not args.quiet:
-        print(f"{len(res.rows)} variants ({len(res.rows) - len(res.ran)} resumed, {len(bad)} not completed) -> {res.csv}")
+        print(f"{len(res.rows)} variants ({len(res.rows) - len(res.ran)} resumed, {len(bad)} not completed) "
+              f"-> {res.csv}")
     for r in bad:
         sys.stderr.write(f"emps: variant {r['variant']}: {r['status']}: {r['message']}\n")
     return 1 if bad else 0
@@ -274,7 +276,8 @@ def cmd_wallfit(args) -> int:
         terms = " + ".join(f"({v:.6g})" + "".join(f" s{a + 1}^{e}" if e > 1 else (f" s{a + 1}" if e else "")
                                                    for a, e in enumerate(ex)) for v, ex in zip(c, monomials(kk)))
         print(f"  {names[kk]}: Z = {terms}".replace("s1", "s" if kk == 1 else "s1"))
-    print(f"max relative error |Z - Z_run| / Z_run (samples with Z_run >= {REL_FLOOR:.0%} n0), and max |Z - Z_run| / n0:")
+    print(f"max relative error |Z - Z_run| / Z_run (samples with Z_run >= {REL_FLOOR:.0%} n0), "
+          "and max |Z - Z_run| / n0:")
     print(f"  {'':18s} {'samples':>8s} {'polynomial':>12s} {'exact table':>12s} {'poly / n0':>10s} {'table / n0':>10s}")
     for kk in sorted(poly.coefs):
         sel = k == kk

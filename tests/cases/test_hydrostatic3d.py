@@ -24,7 +24,8 @@ def _case(model, l0, size, depth, end):
             "kernel": {"radius_density": 2.1, "radius_gradient": 2.1, "radius_laplacian": 2.1},
             "pressure": {"delta": 0.25},
             "wall": {"model": model},
-            "geometry": {"tank": [size, size, depth + 4 * l0], "fluid": [{"min": [0.0] * 3, "max": [size, size, depth]}]},
+            "geometry": {"tank": [size, size, depth + 4 * l0],
+                         "fluid": [{"min": [0.0] * 3, "max": [size, size, depth]}]},
             "probes": [{"name": f"p{k}", "kind": "pressure", "point": p} for k, p in enumerate(pts)],
             "output": {"vtu": False, "snapshots": False, "probe_interval": 0.005},
             "checkpoint": {"every_seconds": 0}}

@@ -34,7 +34,8 @@ def test_mass_is_conserved_and_fluid_stays_in_tank(tmp_path):
 
 
 def test_python_api_reads_probes_back(tmp_path):
-    res = emps.run("dambreak", out=tmp_path, overrides={"time.end": 0.02, "output.vtu": False, "output.snapshots": False})
+    res = emps.run("dambreak", out=tmp_path,
+                   overrides={"time.end": 0.02, "output.vtu": False, "output.snapshots": False})
     back = emps.read_probes(tmp_path)
     np.testing.assert_allclose(back["t"], res.probes["t"], rtol=1e-9)
     np.testing.assert_allclose(back["front"], res.probes["front"], rtol=1e-9)

@@ -110,7 +110,8 @@ def test_validator_on_a_made_up_run():
     for name in ("Fx_still_mean", "Fz_still_mean", "My_still_mean"):
         assert m[name]["error"] == pytest.approx(0.0, abs=1e-12), name
     assert m["Fx_still_mean"]["pass"]
-    assert m["Fx_peak"]["value"] == pytest.approx(21.0 * th["F"][0]) and m["Fx_peak_time"]["value"] == pytest.approx(0.5)
+    assert m["Fx_peak"]["value"] == pytest.approx(21.0 * th["F"][0])
+    assert m["Fx_peak_time"]["value"] == pytest.approx(0.5)
     assert m["Fx_peak_10ms"]["value"] < m["Fx_peak"]["value"]
     # the impulse over 0.2 s from where Fx reaches twice the still load: the bump's integral nearly whole
     assert m["Fx_impulse"]["value"] == pytest.approx(th["F"][0] * (0.2 + 20 * 0.03 * math.sqrt(math.pi)), rel=0.01)
@@ -139,7 +140,8 @@ def test_validator_end_of_a_long_run_against_the_settled_water():
     m = VALIDATORS["seawall3d"].metrics(rd)
     assert m["end_level"]["value"] == pytest.approx(h) and m["end_level_spread"]["value"] == 0.0
     assert m["end_level_std"]["value"] == pytest.approx(0.0, abs=1e-15)
-    assert m["Fx_end_mean"]["error"] == pytest.approx(0.0, abs=1e-12) and m["Fz_end_mean"]["error"] == pytest.approx(0.0, abs=1e-12)
+    assert m["Fx_end_mean"]["error"] == pytest.approx(0.0, abs=1e-12)
+    assert m["Fz_end_mean"]["error"] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_a_short_coarse_run_writes_the_walls_forces(tmp_path):

@@ -155,7 +155,8 @@ def test_one_layer_density_equals_multilayer_around_box(which):
     nodes every l0/8); and the removed layers' share is the direct sum over their points."""
     dim, lo, hi = BOXES[which]
     radii = {f"kernel.radius_{k}": 3.5 for k in ("density", "gradient", "laplacian")}  # 3 layers, 2 removed
-    multi, one = [Simulation(_case(dim, lo, hi, **{"wall.model": model, **radii})) for model in ("particles", "one-layer")]
+    multi, one = [Simulation(_case(dim, lo, hi, **{"wall.model": model, **radii}))
+                  for model in ("particles", "one-layer")]
     nf = one.particles.n_fluid
     assert np.array_equal(multi.particles.x[: multi.particles.n_fluid], one.particles.x[:nf])
     xf = one.particles.x[:nf].copy()

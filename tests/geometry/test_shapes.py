@@ -61,7 +61,8 @@ def test_winding_number_and_distance_of_the_shipped_box_mesh():
 def _case(dim=2, fluid=None, walls=(), tank=None, **over):
     tank = tank or ([0.6, 0.4] if dim == 2 else [0.3, 0.2, 0.2])
     fluid = fluid or [{"min": [0.0] * dim, "max": tank[:-1] + [0.1]}]
-    return load_case({"case": {"dim": dim}, "resolution": {"l0": 0.02}, "fluid": {"gravity": [0.0] * (dim - 1) + [-9.8]},
+    return load_case({"case": {"dim": dim}, "resolution": {"l0": 0.02},
+                      "fluid": {"gravity": [0.0] * (dim - 1) + [-9.8]},
                       "kernel": {"radius_density": 2.1, "radius_gradient": 2.1, "radius_laplacian": 2.1},
                       "geometry": {"tank": tank, "fluid": fluid, "walls": list(walls)},
                       "output": {"vtu": False, "snapshots": False, "animation": False}}, over)
@@ -179,7 +180,8 @@ def test_bad_polylines_are_refused(tmp_path):
     assert "line 3" in text and "bad.csv" in text
     text = _err(tmp_path, [{"name": "p", "kind": "solid", "points": [[0.1, 0.1], [0.2, 0.1], [0.3, 0.1]]}], dim=2)
     assert "folds back" in text or "no area" in text
-    text = _err(tmp_path, [{"name": "p", "kind": "solid", "points": [[0.1, 0.1, 0], [0.2, 0.1, 0], [0.3, 0.2, 0]]}], dim=2)
+    text = _err(tmp_path, [{"name": "p", "kind": "solid", "points": [[0.1, 0.1, 0], [0.2, 0.1, 0], [0.3, 0.2, 0]]}],
+                dim=2)
     assert text.startswith("key 'geometry.walls.0.points': ")
 
 

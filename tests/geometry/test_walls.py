@@ -101,8 +101,9 @@ def test_open_mesh_surface_is_layered_behind_it():
     case = load_case({"case": {"dim": 3}, "resolution": {"l0": 0.02}, "fluid": {"gravity": [0, 0, -9.8]},
                       "kernel": {"radius_density": 3.5, "radius_gradient": 1.9, "radius_laplacian": 1.9},
                       "geometry": {"tank": [0.2, 0.1, 0.3], "fluid": [{"min": [0, 0, 0.15], "max": [0.2, 0.1, 0.2]}],
-                                   "walls": [{"name": "plate", "kind": "surface", "file": plate, "fluid_side": "normals",
-                                              "scale": [0.2, 0.1, 1.0], "translation": [0.0, 0.0, 0.1]}]}})
+                                   "walls": [{"name": "plate", "kind": "surface", "file": plate,
+                                              "fluid_side": "normals", "scale": [0.2, 0.1, 1.0],
+                                              "translation": [0.0, 0.0, 0.1]}]}})
     x, kind, w = _shape_particles(case)
     assert (w.wall_layers, w.total_layers) == (1, 3)
     l0 = 0.02
@@ -160,9 +161,10 @@ def test_slope_normals_and_shorthands():
         assert np.allclose(slope_plane(c.geometry.walls[0], 2)[0], [np.sin(r), np.cos(r)], atol=1e-15)
         c = _case2d([{"name": "s", "kind": "slope", "points": [[0.3, 0.0], [0.3 + np.cos(r), np.sin(r)]]}])
         assert np.allclose(slope_plane(c.geometry.walls[0], 2)[0], [-np.sin(r), np.cos(r)], atol=1e-15)
-    entry = load_case({"case": {"dim": 3}, "fluid": {"gravity": [0, 0, -9.8]},
-                       "geometry": {"tank": [1.0, 0.2, 0.5], "fluid": [{"min": [0, 0, 0], "max": [0.2, 0.2, 0.2]}],
-                                    "walls": [{"name": "s", "kind": "slope", "toe": 0.3, "angle": 30.0}]}}).geometry.walls[0]
+    case = load_case({"case": {"dim": 3}, "fluid": {"gravity": [0, 0, -9.8]},
+                      "geometry": {"tank": [1.0, 0.2, 0.5], "fluid": [{"min": [0, 0, 0], "max": [0.2, 0.2, 0.2]}],
+                                   "walls": [{"name": "s", "kind": "slope", "toe": 0.3, "angle": 30.0}]}})
+    entry = case.geometry.walls[0]
     assert np.allclose(slope_plane(entry, 3)[0], [-0.5, 0.0, np.sqrt(3) / 2], atol=1e-15)
 
 

@@ -31,7 +31,8 @@ def test_n0_by_hand_2d_re21():
 
 
 def test_lambda_scales_with_l0_squared():
-    assert laplacian_lambda(3.5, 2, 0.012) == pytest.approx(LatticeConstants.compute(3.5, 2).lambda0 * 0.012**2, rel=1e-14)
+    expected = LatticeConstants.compute(3.5, 2).lambda0 * 0.012**2
+    assert laplacian_lambda(3.5, 2, 0.012) == pytest.approx(expected, rel=1e-14)
 
 
 def test_weight_function_is_the_formula_and_in_support_masks_it():

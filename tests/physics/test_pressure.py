@@ -54,7 +54,8 @@ def test_hyperbolic_zero_at_n_fs_and_eq18_values():
     d, p0, nfs, ninf = 0.25, 1000.0, 0.9 * N0, 1.25 * N0
     a = p0 / ((1 - nfs / ninf) * (1 + d) / d - 1)
     n1, n2 = 0.95 * N0, 1.02 * N0
-    expected = [0.0, a * ((ninf - nfs) / (ninf - n1) - 1), a * N0 * (ninf - nfs) / (ninf - N0) ** 2 * (n2 / N0 - 1) + p0]
+    expected = [0.0, a * ((ninf - nfs) / (ninf - n1) - 1),
+                a * N0 * (ninf - nfs) / (ninf - N0) ** 2 * (n2 / N0 - 1) + p0]
     np.testing.assert_allclose(m.evaluate(np.array([nfs, n1, n2])), expected, rtol=1e-12, atol=1e-9)
 
 

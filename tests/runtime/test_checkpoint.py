@@ -238,7 +238,8 @@ def test_nan_position_is_unstable_not_a_particle_out(tmp_path, monkeypatch):
     _advance_then(sim, monkeypatch, 12, nan_position)
     r = sim.run(tmp_path, progress=False)
     assert r.status == "unstable" and r.summary["n_out"] == 0
-    assert r.summary["message"].startswith("step 12 (t = ") and "fluid particle 7 at (nan, nan) m: NaN position" in r.summary["message"]
+    assert r.summary["message"].startswith("step 12 (t = ")
+    assert "fluid particle 7 at (nan, nan) m: NaN position" in r.summary["message"]
     assert len(r.probes["t"]) == 2 and np.isfinite(r.probes["front"]).all()  # t = 0 and the last row, finite
 
 

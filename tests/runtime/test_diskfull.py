@@ -51,7 +51,8 @@ def assert_resumes_to(reference, out):
     resumed = emps.resume(out)
     assert resumed.status == "completed"
     assert (out / "probes.csv").read_text() == (reference.out / "probes.csv").read_text()
-    assert sorted(f.name for f in (out / "vtu").glob("*.vtu")) == sorted(f.name for f in (reference.out / "vtu").glob("*.vtu"))
+    frames = [sorted(f.name for f in (o / "vtu").glob("*.vtu")) for o in (out, reference.out)]
+    assert frames[0] == frames[1]
     assert (out / "particles.pvd").read_text() == (reference.out / "particles.pvd").read_text()
     a, b = checkpoint.latest(reference.out), checkpoint.latest(out)
     for k in ("x", "u", "kind", "pressure", "number_density"):

@@ -27,7 +27,8 @@ CASES = [("dambreak", {}), ("dambreak", {"resolution.l0": 0.024}), ("hydrostatic
          ("dambreak", {"kernel.radius_density": 3.5, "kernel.radius_gradient": 2.1, "kernel.radius_laplacian": 2.1}),
          ("dambreak", {"case.dim": 3, "fluid.gravity": [0, 0, -9.8], "geometry.tank": [0.3, 0.1, 0.2],
                        "geometry.fluid.0.min": [0, 0, 0], "geometry.fluid.0.max": [0.1, 0.1, 0.1],
-                       "resolution.l0": 0.025, "probes.1.point": [0, 0.05, 0.0125], "probes.2.point": [0.3, 0.05, 0.0125]})]
+                       "resolution.l0": 0.025, "probes.1.point": [0, 0.05, 0.0125],
+                       "probes.2.point": [0.3, 0.05, 0.0125]})]
 
 
 @pytest.mark.parametrize("name,over", CASES)
@@ -91,7 +92,8 @@ def test_limit_sources(monkeypatch):
     assert 0 < limit < math.inf and "memory" in src
     monkeypatch.setenv("EMPS_MAX_MEMORY", "2G")
     assert resources.memory_limit(case) == (2e9, "EMPS_MAX_MEMORY")
-    assert resources.memory_limit(emps.load_case("dambreak", {"limits.max_memory_gb": 3})) == (3e9, "limits.max_memory_gb")
+    limited = emps.load_case("dambreak", {"limits.max_memory_gb": 3})
+    assert resources.memory_limit(limited) == (3e9, "limits.max_memory_gb")
     monkeypatch.setenv("EMPS_MAX_MEMORY", "lots")
     with pytest.raises(CaseError, match="EMPS_MAX_MEMORY"):
         resources.memory_limit(case)

@@ -115,7 +115,8 @@ def test_a_rejected_run_leaves_no_folder(tmp_path, capsys):
     out = tmp_path / "new" / "deep"
     assert main(["run", "dambreak", "--quiet", "--out", str(out), *QUICK, "--set", "limits.max_memory_gb=1e-6"]) == 2
     assert "memory" in one_line_error(capsys)
-    assert main(["validate", "dambreak", "--quiet", "--out", str(out), *QUICK, "--set", "limits.max_memory_gb=1e-6"]) == 2
+    assert main(["validate", "dambreak", "--quiet", "--out", str(out), *QUICK,
+                 "--set", "limits.max_memory_gb=1e-6"]) == 2
     one_line_error(capsys)
     assert main(["run", "dambreak", "--quiet", "--out", str(out), "--set", "time.end=abc"]) == 2
     one_line_error(capsys)
@@ -206,7 +207,8 @@ def test_a_run_makes_its_animation_and_a_failure_is_a_note(tmp_path, monkeypatch
     over = {"resolution.l0": 0.024, "time.end": 0.02, "output.vtu_interval": 0.01, "output.snapshots": False,
             "output.animation": True}
     r = emps.run("dambreak", out=tmp_path / "a", overrides=over)
-    assert r.status == "completed" and r.summary["animation"] and (tmp_path / "a" / r.summary["animation"]).stat().st_size
+    assert r.status == "completed" and r.summary["animation"]
+    assert (tmp_path / "a" / r.summary["animation"]).stat().st_size
     calls = []
 
     def broken(run_dir, path=None, fps=10.0):

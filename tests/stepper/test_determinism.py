@@ -13,7 +13,8 @@ from emps import Simulation, load_case
 def _run(threads):
     numba.set_num_threads(threads)
     try:
-        sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False}))
+        sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "output.vtu": False,
+                                                "output.snapshots": False}))
         sim.advance_engine(math.inf, max_steps=300)  # through the first collisions (near step 281)
         return sim
     finally:

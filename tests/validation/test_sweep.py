@@ -20,7 +20,8 @@ def test_parse_params():
     assert parse_params(["pressure.delta=0.15,0.25", "pressure.model=linear,hyperbolic"]) == [
         ("pressure.delta", [0.15, 0.25]), ("pressure.model", ["linear", "hyperbolic"])]
     # a list value keeps its commas
-    assert parse_params(["geometry.fluid.0.max=[0.3,0.6],[0.2, 0.4]"]) == [("geometry.fluid.0.max", [[0.3, 0.6], [0.2, 0.4]])]
+    assert parse_params(["geometry.fluid.0.max=[0.3,0.6],[0.2, 0.4]"]) == [
+        ("geometry.fluid.0.max", [[0.3, 0.6], [0.2, 0.4]])]
 
 
 BAD_PARAMS = [
@@ -99,7 +100,8 @@ def test_local_sweep_and_resume(tmp_path):
     assert all(old[r["variant"]] == r["p_A_mean_Pa"] for r in rows2 if r["variant"] in old)
 
     # another --set changes every variant's parameters: nothing is resumed
-    res = sweep("hydrostatic", ["pressure.delta=0.15"], SHORT + ["fluid.density=999.0"], out=out, workers=1, progress=False)
+    res = sweep("hydrostatic", ["pressure.delta=0.15"], SHORT + ["fluid.density=999.0"], out=out, workers=1,
+                progress=False)
     assert res.ran == [str(out / "pressure.delta=0.15")]
 
 
@@ -153,7 +155,8 @@ def test_every_validated_case_runs_and_reports(case, tmp_path):
     front has not moved far enough to be compared; its figures are null, not made up)."""
     from emps.validation import validate
 
-    res = validate(case, out=tmp_path, overrides={"time.end": 0.004, "resolution.l0": 0.04 if case == "lobovsky" else 0.024,
+    res = validate(case, out=tmp_path, overrides={"time.end": 0.004,
+                                                  "resolution.l0": 0.04 if case == "lobovsky" else 0.024,
                                                   "output.vtu": False, "output.snapshots": False})
     assert res.status == "completed"
     doc = json.loads((tmp_path / "validation.json").read_text())

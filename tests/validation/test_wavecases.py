@@ -28,7 +28,8 @@ def _linear_records(v, case, scale=1.0):
     for g in s["gauges"]:
         tau = t - s["start"]
         env = ramp_envelope(tau - (g["x"] - s["xp"]) / s["cg"], s["ramp"])
-        probes[g["name"]] = s["h"] + scale * s["H"] / 2 * env * np.cos(2 * np.pi * tau / s["T"] - s["k"] * (g["x"] - s["xp"]))
+        phase = 2 * np.pi * tau / s["T"] - s["k"] * (g["x"] - s["xp"])
+        probes[g["name"]] = s["h"] + scale * s["H"] / 2 * env * np.cos(phase)
     return probes, v.setup(_fake_run("wavemaker", probes))
 
 
@@ -61,7 +62,8 @@ def _solitary_records(v, scale=1.0, runup_scale=1.0):
     t = np.arange(0.0, 6.0 + 1e-9, 0.005)
     probes = {"t": t}
     for name, x in s["flat"]:
-        probes[name] = s["d"] + W.solitary_eta(x, t, scale * s["H"], s["d"], s["g"], x0=s["xp"], t0=s["start"] + s["T"] / 2)
+        probes[name] = s["d"] + W.solitary_eta(x, t, scale * s["H"], s["d"], s["g"], x0=s["xp"],
+                                               t0=s["start"] + s["T"] / 2)
     R = s["d"] * W.synolakis_runup(scale * s["H"] / s["d"], s["cot"])
     probes[s["runup_probe"]] = runup_scale * R * np.exp(-((t - 4.8) / 0.3) ** 2) - 0.01 * (t < 0.1)
     return probes, s, R

@@ -199,7 +199,8 @@ def test_fit_pulse_recovers_a_noisy_solitary_crest():
     t = np.arange(0.0, 6.0, 0.005)
     eta = W.solitary_eta(0.0, t, H, d, G, x0=-c * 3.1234)  # crest at t = 3.1234 s
     Hf, tc, w = W.fit_pulse(t, eta, 3.0, 1 / (k * c))
-    assert Hf == pytest.approx(H, rel=1e-9) and tc == pytest.approx(3.1234, abs=1e-9) and w == pytest.approx(1 / (k * c))
+    assert Hf == pytest.approx(H, rel=1e-9) and tc == pytest.approx(3.1234, abs=1e-9)
+    assert w == pytest.approx(1 / (k * c))
     noisy = eta + 0.0025 * np.random.default_rng(2).standard_normal(len(t))  # 2.5 mm rms, 8 % of H
     Hf, tc, _ = W.fit_pulse(t, noisy, 3.0, 1 / (k * c))
     assert Hf == pytest.approx(H, rel=0.02) and tc == pytest.approx(3.1234, abs=0.01)

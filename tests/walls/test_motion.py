@@ -223,7 +223,7 @@ def test_resume_with_a_moving_wall_is_bit_identical(tmp_path):
     assert res.status == "completed" and r.status == "completed"
     for name in ("probes.csv", "forces.csv"):
         assert (ref.out / name).read_text() == (res.out / name).read_text(), name
-    a, b = checkpoint.load(checkpoint.checkpoint_files(ref.out)[-1]), checkpoint.load(checkpoint.checkpoint_files(res.out)[-1])
+    a, b = (checkpoint.load(checkpoint.checkpoint_files(r.out)[-1]) for r in (ref, res))
     for k in a.arrays:
         assert np.array_equal(a.arrays[k], b.arrays[k]), k
 
@@ -234,7 +234,8 @@ def test_resume_with_a_moving_wall_is_bit_identical(tmp_path):
     ({"part": "paddle", "kind": "piston", "period": 1.0}, "key 'motion.0.stroke': a piston motion needs stroke"),
     ({"part": "paddle", "kind": "piston", "stroke": 0.1, "period": 1.0, "height": 0.1},
      "key 'motion.0.height': a piston motion does not take height"),
-    ({"part": "paddle", "kind": "flap", "angle": 5.0, "period": 1.0}, "key 'motion.0.hinge': a flap motion needs hinge"),
+    ({"part": "paddle", "kind": "flap", "angle": 5.0, "period": 1.0},
+     "key 'motion.0.hinge': a flap motion needs hinge"),
     ({"part": "paddle", "kind": "piston", "stroke": 0.1, "period": 1.0, "direction": [1.0, 0, 0]},
      "key 'motion.0.direction': needs 2 components"),
     ({"part": "paddle", "kind": "solitary", "height": 0.2, "depth": 0.2}, "key 'motion.0': a solitary wave of height"),

@@ -181,7 +181,8 @@ def test_virtual_lattice_is_the_removed_layers(dim, rn, rg, rl):
     assert multi.particles.n_wall + multi.particles.n_dummy == len(pts)
     # and the removed layers are the multi-layer run's own particles beyond the first layer
     everything, pressure = _removed_layers(multi, one)
-    assert key(everything) == key(pts[layer >= 2]) and key(pressure) == key(w.geometry.virtual_points(density_only=False))
+    assert key(everything) == key(pts[layer >= 2])
+    assert key(pressure) == key(w.geometry.virtual_points(density_only=False))
 
 
 @pytest.mark.parametrize("dim,rn,rg,rl", RADII)
@@ -203,7 +204,8 @@ def test_exact_density_equals_multilayer_density(dim, rn, rg, rl):
     bare = n_one - z
     assert (n_multi - bare).max() > 0.01 * one.params.n0  # 1.5 % at re_n = 2.1 l0, 11 % at 3.5 l0
     x = X[:, :nf].T
-    corner = np.all(np.minimum(x[:, :-1], np.array(one.wall.geometry_size[:-1]) - x[:, :-1]) < one.l0, axis=1) & (x[:, -1] < one.l0)
+    side = np.minimum(x[:, :-1], np.array(one.wall.geometry_size[:-1]) - x[:, :-1])
+    corner = np.all(side < one.l0, axis=1) & (x[:, -1] < one.l0)
     assert corner.sum() >= 2  # corners (of three walls in 3D) are among the particles compared
 
 
@@ -257,7 +259,8 @@ def test_wall_laplacian_and_gradient_equal_multilayer(dim, rn, rg, rl, lap_model
         rel = removed - x[i]
         r = np.sqrt((rel**2).sum(1))
         k = r < prm.re_gradient
-        grad_ref[i] = (((P[i] + hydro(removed[k, -1])) * (prm.re_gradient / r[k] - 1) / r[k] ** 2)[:, None] * rel[k]).sum(0)
+        pair = (P[i] + hydro(removed[k, -1])) * (prm.re_gradient / r[k] - 1) / r[k] ** 2
+        grad_ref[i] = (pair[:, None] * rel[k]).sum(0)
     assert len(removed) > 0  # every radius mix has a pressure-carrying removed layer (layer 2)
     # ROUNDING * 1000: sums of ~100 terms whose size is up to ~10x the result's largest component
     np.testing.assert_allclose(grad_t, grad_ref, rtol=0, atol=ROUNDING * 1000 * np.abs(grad_ref).max())
@@ -277,7 +280,8 @@ def test_wall_laplacian_and_gradient_equal_multilayer(dim, rn, rg, rl, lap_model
     assert np.array_equal(xm[:nf], x[:nf])
     carriers = (km == FLUID) | (km == WALL)
     _, lap_multi = _particle_sums(xm[carriers], np.zeros(carriers.sum()), um[carriers], deep, 1.0, prm.re_laplacian, ho)
-    np.testing.assert_allclose(pair_lap + lap_t[deep], lap_multi, rtol=0, atol=ROUNDING * 1000 * np.abs(lap_multi).max())
+    np.testing.assert_allclose(pair_lap + lap_t[deep], lap_multi, rtol=0,
+                               atol=ROUNDING * 1000 * np.abs(lap_multi).max())
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -430,9 +434,9 @@ def _fan_samples(verts, n=300):
 
 
 def test_distances_to_general_segments_and_polygons():
-    """The compiled element distance of the one-layer terms against brute force (closest point of a dense sampling of the
-    element) on a tilted segment (2D), a tilted rectangle and a tilted convex pentagon (3D): signed
-    plane distance, facing flag, and the distance to the element, exact for segments and
+    """The compiled element distance of the one-layer terms against brute force (closest point of a
+    dense sampling of the element) on a tilted segment (2D), a tilted rectangle and a tilted convex
+    pentagon (3D): signed plane distance, facing flag, and the distance to the element, exact for segments and
     rectangles; for other polygons outside their edges only ``max_j`` of the edge excess is a bound."""
     rng = np.random.default_rng(3)
     seg = segment([0.1, 0.2], [0.5, 0.35], fluid_side=[0.2, 0.5])
@@ -480,8 +484,8 @@ def test_polynomial_fit_within_its_stated_error():
     assert p.max_rel_error[1] < 1e-12 and p.max_rel_error[2] < 1e-12
     np.testing.assert_allclose(p.coefs[1], [0.3, -1.0, 0.5, 4.0], atol=1e-12)
     assert monomials(1) == [(3,), (2,), (1,), (0,)]
-    sim = Simulation(load_case("hydrostatic", {"wall.model": "one-layer", "wall.density_function": "polynomial", **QUIET,
-                                                 **REPORT_STILL}))
+    sim = Simulation(load_case("hydrostatic", {"wall.model": "one-layer", "wall.density_function": "polynomial",
+                                                 **QUIET, **REPORT_STILL}))
     poly = sim.wall.polynomial
     n0 = sim.params.n0
     fresh = samples_from_exact(sim.wall, seed=11)
@@ -520,7 +524,8 @@ def test_still_tank_one_layer():
       sqrt(2 g l0) = 0.69 m/s, or more;
     - the impermeability never had to act: the wall functions' pressure alone keeps every particle
       farther than d_min from the walls, so none ever crossed one."""
-    sim = Simulation(load_case("hydrostatic", {"resolution.l0": 0.024, "wall.model": "one-layer", **QUIET, **REPORT_STILL}))
+    sim = Simulation(load_case("hydrostatic", {"resolution.l0": 0.024, "wall.model": "one-layer",
+                                                 **QUIET, **REPORT_STILL}))
     p = sim.particles
     t, pa, peak = [], [], 0.0
     while sim.t < 1.5:
@@ -545,7 +550,8 @@ def test_still_tank_one_layer():
 def test_dam_break_one_layer_keeps_every_particle(tmp_path):
     """Dam break with the one-layer wall (l0 = 0.024 m, through the impact on the far wall):
     no particle leaves, every one stays at least d_min inside every wall it faces."""
-    sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "time.end": 0.6, "wall.model": "one-layer", **QUIET}))
+    sim = Simulation(load_case("dambreak", {"resolution.l0": 0.024, "time.end": 0.6, "wall.model": "one-layer",
+                                              **QUIET}))
     res = sim.run(tmp_path, progress=False)
     assert res.status == "completed" and res.summary["n_out"] == 0
     p = sim.particles
@@ -615,7 +621,8 @@ def test_wallfit_command_and_its_file(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["run", "dambreak", "--quiet", "--out", str(run), "--set", "resolution.l0=0.024",
                  "--set", "time.end=0.01", "--set", "wall.model=one-layer", "--set", "wall.density_function=polynomial",
-                 "--set", f"wall.polynomial_file={out}", "--set", "output.vtu=false", "--set", "output.snapshots=false"]) == 0
+                 "--set", f"wall.polynomial_file={out}", "--set", "output.vtu=false",
+                 "--set", "output.snapshots=false"]) == 0
     s = json.loads((run / "summary.json").read_text())
     assert s["derived"]["wall"]["polynomial"]["source"].startswith("emps wallfit")
     assert main(["run", "dambreak", "--quiet", "--out", str(run), "--overwrite", "--set", "kernel.radius_density=2.1",

@@ -31,7 +31,8 @@ def _column_3d(**over):
     and their edges and corners, and hits the far wall."""
     data = {"case": {"name": "column3d", "dim": 3}, "fluid": {"gravity": [0.0, 0.0, -9.8]},
             "resolution": {"l0": 0.012},
-            "geometry": {"tank": [0.144, 0.072, 0.096], "fluid": [{"min": [0.0, 0.0, 0.0], "max": [0.048, 0.072, 0.072]}]},
+            "geometry": {"tank": [0.144, 0.072, 0.096],
+                         "fluid": [{"min": [0.0, 0.0, 0.0], "max": [0.048, 0.072, 0.072]}]},
             "output": {"vtu": False, "snapshots": False}, "wall": {"model": "one-layer"}}
     return load_case(data, over)
 

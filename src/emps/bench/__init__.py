@@ -105,7 +105,8 @@ def _spawn(cfg: dict, timeout: float) -> dict:
     cmd = [sys.executable, "-m", "emps.bench", "--one", json.dumps(cfg)]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if r.returncode != 0:
-        raise RuntimeError(f"configuration {cfg} failed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}")
+        why = r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode
+        raise RuntimeError(f"configuration {cfg} failed: {why}")
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -172,12 +173,13 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         wall = r["wall"]
         lines.append(f"{r['l0_m']:8.5f} {r['radius']:5.1f} {wall:>10s} {r['threads']:3d} {r['particles']:9d} "
-                     f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} {r['particle_steps_per_s'] / 1e6:11.2f} "
+                     f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} "
+                     f"{r['particle_steps_per_s'] / 1e6:11.2f} "
                      f"{r['ns_per_particle_step']:9.1f} {r['cpu_ns_per_particle_step']:7.0f} {r['rebuilds']:8d} "
                      f"{r['peak_rss_MB']:8.0f} "
                      f"{r['emps_bytes_per_particle']:10.0f}"
-                     + (f" {r.get('achieved_GB_s', float('nan')):6.0f} {r.get('peak_fraction', float('nan')) * 100:6.1f}"
-                        if gpu else ""))
+                     + (f" {r.get('achieved_GB_s', float('nan')):6.0f} "
+                        f"{r.get('peak_fraction', float('nan')) * 100:6.1f}" if gpu else ""))
     return "\n".join(lines)
 
 
@@ -215,7 +217,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--case", default="dambreak", choices=BENCH_CASES,
                    help="dambreak (2D, default) or dambreak3d (SPHERIC Test 2, 3D)")
     p.add_argument("--sizes", type=float, nargs="+", default=None, metavar="L0",
-                   help=f"particle spacings l0 (m) (default: {' '.join(map(str, SIZES))}; 3D: {' '.join(map(str, SIZES_3D))})")
+                   help=f"particle spacings l0 (m) (default: {' '.join(map(str, SIZES))}; "
+                        f"3D: {' '.join(map(str, SIZES_3D))})")
     p.add_argument("--radii", type=float, nargs="+", default=list(RADII), metavar="R", help="re / l0 of all operators")
     p.add_argument("--threads", type=int, nargs="+", default=list(THREADS), metavar="N")
     p.add_argument("--walls", nargs="+", default=None, metavar="MODEL",
@@ -243,7 +246,10 @@ def check_arguments(args) -> None:
         else:
             args.sizes = list(SIZES_3D if args.case == "dambreak3d" else SIZES)
     if args.quick:
-        floor = (0.015 if args.case == "dambreak3d" else 0.0006) if cuda else (0.022 if args.case == "dambreak3d" else 0.003)
+        if cuda:
+            floor = 0.015 if args.case == "dambreak3d" else 0.0006
+        else:
+            floor = 0.022 if args.case == "dambreak3d" else 0.003
         args.sizes = [s for s in args.sizes if s >= floor] or args.sizes[:3]
         args.steps = min(args.steps, 100)
     for s in args.sizes:
@@ -319,7 +325,8 @@ def main_bench(args) -> int:
         print(_host_line(meta.get("host_check_start"), "start"))
         print(_host_line(meta.get("host_check_end"), "end"))
     if args.device == "cuda" and rows:
-        print(f"\nGPU: {rows[-1].get('gpu', '?')}, peak memory bandwidth {rows[-1].get('peak_GB_s', float('nan')):.0f} GB/s; "
+        print(f"\nGPU: {rows[-1].get('gpu', '?')}, "
+              f"peak memory bandwidth {rows[-1].get('peak_GB_s', float('nan')):.0f} GB/s; "
               "GB/s: the estimated memory traffic of a step (emps.gpu.bench) times the steps per second")
     print(f"\nwrote {out / 'bench.json'} and {out / 'bench.png'}")
     return 0

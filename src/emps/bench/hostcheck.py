@@ -68,4 +68,5 @@ def efficiency(threads: int = 2, rounds: int = 9, passes: int = 400, seed: int =
     return {"threads": threads, "median": float(np.median(values)), "min": float(min(values)),
             "max": float(max(values)), "rounds": [round(v, 3) for v in values],
             "what": f"time of 1 thread / time of {threads} threads each doing the same gather loop "
-                    f"(1.0: independent cores; a gather-bound loop gains at most {threads} x this from {threads} threads)"}
+                    f"(1.0: independent cores; a gather-bound loop gains at most {threads} x this from "
+                    f"{threads} threads)"}

@@ -104,7 +104,8 @@ def _read_mesh(path: str, mtime_ns: int, size: int):
     try:
         m = trimesh.load(path, force="mesh", process=True)
     except Exception as e:  # trimesh raises many kinds on a bad file
-        raise ValueError(f"file '{path}' cannot be read as a triangle mesh: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ValueError(f"file '{path}' cannot be read as a triangle mesh: {why}") from None
     if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
         raise ValueError(f"file '{path}' holds no triangles (not a mesh file trimesh can read?)")
     return m

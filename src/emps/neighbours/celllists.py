@@ -3,9 +3,9 @@
 At each rebuild the active fluid particles are re-sorted by cell (counting sort, stable, so the
 order is a pure function of the positions and the previous order: the same on any number of
 threads), OUT particles go to the end of the fluid block; wall and dummy particles keep their
-slots (moving ones, ``walls.motion``, are binned again at every build). Cells are numbered with the first axis fastest, so the cells of one row of
-a neighbourhood block are consecutive in memory and so are their particles: each row of the block
-is one contiguous index range.
+slots (moving ones, ``walls.motion``, are binned again at every build). Cells are numbered with
+the first axis fastest, so the cells of one row of a neighbourhood block are consecutive in memory
+and so are their particles: each row of the block is one contiguous index range.
 
 Each particle ``i < n_list`` (fluid and wall) gets the list of every particle within ``r_list``
 (Verlet list with a skin), stored padded ("ELL"): ``nbr[i * stride + m]`` for ``m < cnt[2, i]``,
@@ -156,8 +156,8 @@ def _scan_block(D, X, i, ci, dims, reach, r2max, start, items, use_items, nbr, b
 
 
 @njit(inline="always", cache=True)
-def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items, stride, nbr, cnt,
-               wall_wall):
+def _build_row(D, i, nf, X, lo, inv_h, dims, reach, r2max, f_start, w_start, w_items, d_start, d_items, stride,
+               nbr, cnt, wall_wall):
     """Row i's list: fluid, then wall, then dummy neighbours within ``sqrt(r2max)`` (m), segment ends
     in ``cnt[0:3, i]``; wall rows skip dummies (and walls unless ``wall_wall``). Returns the row length."""
     ci = cell_of(X, i, lo, inv_h, dims)

@@ -106,7 +106,8 @@ class _Frames:
         self.entries = read_pvd(run_dir)
         params = _run_parameters(run_dir)
         raw = [_read_frame(path) for _, path in self.entries]
-        dim = int((params or {}).get("case", {}).get("dim", 3 if any(np.ptp(x[:, 2]) > 0 for x, _, _ in raw if len(x)) else 2))
+        flat = not any(np.ptp(x[:, 2]) > 0 for x, _, _ in raw if len(x))  # (a run folder without its parameters)
+        dim = int((params or {}).get("case", {}).get("dim", 2 if flat else 3))
         self.dim = dim
         self.name = str((params or {}).get("case", {}).get("name", Path(run_dir).resolve().name))
         try:
@@ -231,7 +232,8 @@ def _check_out(path: Path) -> str:
     if fmt not in FORMATS:
         raise CaseError(f"--out '{path}': the animation must be a .mp4 or .gif file")
     if fmt == ".mp4" and not mp4_available():
-        raise CaseError(f"--out '{path}': MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); use a .gif name instead")
+        raise CaseError(f"--out '{path}': MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); "
+                        "use a .gif name instead")
     if not path.parent.is_dir():
         raise CaseError(f"--out '{path}': the folder '{path.parent}' does not exist")
     return fmt

@@ -59,7 +59,8 @@ def write_view3d(path, particles, t: float, l0: float, pmax: float, title: str =
     sl = np.abs(x[:, 1] - mid) < 0.5 * l0 + 1e-12
     size = max(0.5, (72 * 6.0 / max(span[0], 1e-12) * l0) ** 2 * 0.6)
     ax2.scatter(x[walls & sl, 0], x[walls & sl, 2], s=size, c="0.6", marker="s", linewidths=0)
-    ax2.scatter(x[fluid & sl, 0], x[fluid & sl, 2], s=size, c=p[fluid & sl], cmap="jet", vmin=0, vmax=pmax, linewidths=0)
+    ax2.scatter(x[fluid & sl, 0], x[fluid & sl, 2], s=size, c=p[fluid & sl], cmap="jet", vmin=0, vmax=pmax,
+                linewidths=0)
     ax2.set_aspect("equal")
     ax2.set_xlim(lo[0], hi[0])
     ax2.set_ylim(lo[2], hi[2])

@@ -39,7 +39,8 @@ def write_vtu(path: Path, x: np.ndarray, fields: dict[str, np.ndarray]) -> None:
         else:
             parts.append(_data_array(name, a))
     xml = (
-        '<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt32">\n'
+        '<?xml version="1.0"?>\n'
+        '<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt32">\n'
         f'<UnstructuredGrid><Piece NumberOfPoints="{n}" NumberOfCells="{n}">\n'
         f'<PointData>{"".join(parts)}</PointData>\n'
         f'<Points>{_data_array("Points", pts, 3)}</Points>\n'
@@ -101,4 +102,5 @@ class PvdWriter:
     def write_index(self) -> None:
         body = "".join(f'<DataSet timestep="{tt:.9g}" part="0" file="{f}"/>\n' for tt, f in self.entries)
         atomic_write(self.folder / f"{self.name}.pvd",
-                     f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n<Collection>\n{body}</Collection>\n</VTKFile>\n')
+                     '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n<Collection>\n'
+                     f'{body}</Collection>\n</VTKFile>\n')

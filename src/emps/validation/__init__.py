@@ -128,8 +128,9 @@ def write_report(rd: RunData, v: Validator, res: ValidationResult) -> Path:
     lines = [f"# Validation: {v.title}", "",
              f"Run `{rd.run_dir}`: case `{rd.case.case.name}`, status **{s.get('status')}**"
              + (f" ({s.get('message')})" if s.get("message") else "")
-             + f", t_end = {s.get('t_end', 0):.4g} s, l0 = {rd.case.resolution.l0:g} m, {s.get('n_fluid')} fluid particles, "
-             f"{s.get('steps')} steps, loop {s.get('wall_time_s', 0):.1f} s on {s.get('threads')} thread(s).", "",
+             + f", t_end = {s.get('t_end', 0):.4g} s, l0 = {rd.case.resolution.l0:g} m, "
+             f"{s.get('n_fluid')} fluid particles, {s.get('steps')} steps, "
+             f"loop {s.get('wall_time_s', 0):.1f} s on {s.get('threads')} thread(s).", "",
              "Metrics (also in `validation.json`, with their definitions):", "",
              "| metric | value | reference | error | bound | pass |", "|---|---|---|---|---|---|"]
 
@@ -137,10 +138,13 @@ def write_report(rd: RunData, v: Validator, res: ValidationResult) -> Path:
         return "" if x is None else (f"{x:.4g}" if isinstance(x, float) else str(x))
 
     for k, m in res.metrics.items():
-        lines.append(f"| `{k}` | {fmt(m['value'])} {m['unit'] if m['unit'] != '1' else ''} | {fmt(m.get('reference'))} | "
-                     f"{fmt(m.get('error'))} | {fmt(m.get('bound'))} | {'' if 'pass' not in m else ('yes' if m['pass'] else '**no**')} |")
+        unit = m["unit"] if m["unit"] != "1" else ""
+        passed = "" if "pass" not in m else ("yes" if m["pass"] else "**no**")
+        lines.append(f"| `{k}` | {fmt(m['value'])} {unit} | {fmt(m.get('reference'))} | "
+                     f"{fmt(m.get('error'))} | {fmt(m.get('bound'))} | {passed} |")
     lines += ["", "Definitions:", ""]
-    lines += [f"- `{k}`: {m['definition']}" + (f"; error is {m['error_kind']}" if "error_kind" in m else "") for k, m in res.metrics.items()]
+    lines += [f"- `{k}`: {m['definition']}" + (f"; error is {m['error_kind']}" if "error_kind" in m else "")
+              for k, m in res.metrics.items()]
     lines.append("")
     for cap, f in figs:
         lines += [f"## {cap}", "", f"![{cap}](plots/{f})", ""]

@@ -34,9 +34,12 @@ KO_MPS = "koshizuka_oka1996_MPS_front_pysph.csv"
 LOB_PRESSURE = {f"P{k}": f"lobovsky2014_H300_pressure_sensor{k}_tnlsph.csv" for k in (1, 2, 3, 4)}
 LOB_LEVEL = {
     "H1": ["lobovsky2014_H300_waterlevel_H1_2_ETSIN01_tnlsph.csv"],
-    "H2": ["lobovsky2014_H300_waterlevel_H2_3_ETSIN02_tnlsph.csv", "lobovsky2014_H300_waterlevel_H2_4_ETSIN01_tnlsph.csv"],
-    "H3": ["lobovsky2014_H300_waterlevel_H3_3_ETSIN02_tnlsph.csv", "lobovsky2014_H300_waterlevel_H3_4_ETSIN01_tnlsph.csv"],
-    "H4": ["lobovsky2014_H300_waterlevel_H4_4_ETSIN02_tnlsph.csv", "lobovsky2014_H300_waterlevel_H4_5_ETSIN01_tnlsph.csv"],
+    "H2": ["lobovsky2014_H300_waterlevel_H2_3_ETSIN02_tnlsph.csv",
+           "lobovsky2014_H300_waterlevel_H2_4_ETSIN01_tnlsph.csv"],
+    "H3": ["lobovsky2014_H300_waterlevel_H3_3_ETSIN02_tnlsph.csv",
+           "lobovsky2014_H300_waterlevel_H3_4_ETSIN01_tnlsph.csv"],
+    "H4": ["lobovsky2014_H300_waterlevel_H4_4_ETSIN02_tnlsph.csv",
+           "lobovsky2014_H300_waterlevel_H4_5_ETSIN01_tnlsph.csv"],
 }
 #: Lobovsky impact detection, in p/(rho g H) and t sqrt(g/H): the first crossing of 0.1 (8-20 times
 #: the largest reading of the sensors before the impact, 0.005-0.012), and the first-impact peak
@@ -109,7 +112,8 @@ def _front_plot(runs, folder, refs, fname, title, z_max=None):
         ax.plot(T, Z, lw=1.4, label=label)
     markers = iter("osD^v")
     for label, ref in refs:
-        ax.plot(ref["T"], ref["Z"], next(markers), ms=5, mfc="none", color="k" if "xperiment" in label else "0.45", label=label)
+        ax.plot(ref["T"], ref["Z"], next(markers), ms=5, mfc="none", color="k" if "xperiment" in label else "0.45",
+                label=label)
     if z_max is not None:
         ax.axhline(z_max, color="0.7", lw=0.8, ls=":")
     ax.set_xlabel("T = t sqrt(2g/a)")
@@ -156,13 +160,14 @@ class DamBreak(Validator):
                             ("p_B", "on the back wall (the report's B point, Figure 16)")):
             if name in rd.probes and len(t):
                 k = int(np.nanargmax(rd.probes[name]))
-                m[f"{name}_max_Pa"] = metric(rd.probes[name][k], "Pa", f"largest pressure {where} (no experiment to compare with)")
+                m[f"{name}_max_Pa"] = metric(rd.probes[name][k], "Pa",
+                                             f"largest pressure {where} (no experiment to compare with)")
                 m[f"{name}_max_time_s"] = metric(t[k], "s", f"time of {name}_max_Pa")
         return m
 
     def overlay(self, runs, folder):
-        out = [_front_plot(runs, folder, [("experiment: Martin & Moyce 1952, n^2=2 (Table 2)", _ref_front(MM_FRONT_N2_2))],
-                           "front.png", "Surge front (report's Figure 14)", self.z_max)]
+        refs = [("experiment: Martin & Moyce 1952, n^2=2 (Table 2)", _ref_front(MM_FRONT_N2_2))]
+        out = [_front_plot(runs, folder, refs, "front.png", "Surge front (report's Figure 14)", self.z_max)]
         out.append(_time_plot(runs, folder, "p_C", "p_C.png", "Pressure at C, downstream wall (report's Figure 15)"))
         out.append(_time_plot(runs, folder, "p_B", "p_B.png", "Pressure at B, back wall (report's Figure 16)"))
         return out
@@ -174,9 +179,10 @@ class KoshizukaOka(Validator):
     key_metrics = ("front_rms_Z", "front_bias_Z")
 
     def metrics(self, rd):
-        m = _front_metrics(rd, _ref_front(KO_EXP), "the experiment shown by Koshizuka & Oka 1996 (Koshizuka et al. 1995)", None)
-        m.update(_front_metrics(rd, _ref_front(KO_MPS), "the original MPS result of Koshizuka & Oka 1996 (numerical, for "
-                                "reference)", None, prefix="front_vs_mps1996"))
+        m = _front_metrics(rd, _ref_front(KO_EXP), "the experiment shown by Koshizuka & Oka 1996 "
+                           "(Koshizuka et al. 1995)", None)
+        m.update(_front_metrics(rd, _ref_front(KO_MPS), "the original MPS result of Koshizuka & Oka 1996 "
+                                "(numerical, for reference)", None, prefix="front_vs_mps1996"))
         m.update({k.replace("front_", "front_vs_mm1952_"): v for k, v in _front_metrics(
             rd, _ref_front(MM_FRONT_N2_2), "Martin & Moyce (1952) n^2 = 2 Table 2", 3.8).items()})
         return m
@@ -214,10 +220,12 @@ class Lobovsky(Validator):
                 continue
             te, pe = _two_cols(f)
             ps = rd.probes[name] / (rho * g * H)
-            es, ee = M.impact(ts, ps, IMPACT_THRESHOLD, IMPACT_WINDOW), M.impact(te, pe, IMPACT_THRESHOLD, IMPACT_WINDOW)
+            es = M.impact(ts, ps, IMPACT_THRESHOLD, IMPACT_WINDOW)
+            ee = M.impact(te, pe, IMPACT_THRESHOLD, IMPACT_WINDOW)
             where = f"sensor {name} on the downstream wall"
-            m[f"{name}_impact_time"] = metric(es["impact_time"], "t sqrt(g/H)", f"{where}: first time p/(rho g H) reaches "
-                                              f"{IMPACT_THRESHOLD} (linear between samples)", reference=ee["impact_time"])
+            m[f"{name}_impact_time"] = metric(es["impact_time"], "t sqrt(g/H)", f"{where}: first time p/(rho g H) "
+                                              f"reaches {IMPACT_THRESHOLD} (linear between samples)",
+                                              reference=ee["impact_time"])
             m[f"{name}_first_peak"] = metric(
                 es["peak"], "p/(rho g H)", f"{where}: largest p/(rho g H) within {IMPACT_WINDOW} of t sqrt(g/H) after "
                 "the impact time; simulation sampled at output.probe_interval, experiment at 20 kHz (one realisation)",
@@ -245,8 +253,9 @@ class Lobovsky(Validator):
                     f"{where}: fraction of the samples within {IMPACT_WINDOW} of t sqrt(g/H) after the impact that "
                     "read exactly 0 (the sensor's water flagged as free surface; information only)")
             ws, we = M.window_stats(ts, ps, 3.0, t_hi), M.window_stats(te, pe, 3.0, t_hi)
-            m[f"{name}_mean_3_7"] = metric(ws["mean"], "p/(rho g H)", f"{where}: mean p/(rho g H) over 3 <= t sqrt(g/H) "
-                                           f"<= {t_hi:.3g} (the run-up load after the first impact)", reference=we["mean"])
+            m[f"{name}_mean_3_7"] = metric(ws["mean"], "p/(rho g H)", f"{where}: mean p/(rho g H) over "
+                                           f"3 <= t sqrt(g/H) <= {t_hi:.3g} (the run-up load after the first impact)",
+                                           reference=we["mean"])
         for name, files in LOB_LEVEL.items():
             if name not in rd.probes:
                 continue
@@ -257,8 +266,9 @@ class Lobovsky(Validator):
                 xs.append(te)
                 ys.append(he)
             e = M.curve_error(ts, hs, np.concatenate(xs), np.concatenate(ys))
-            m[f"{name}_rms"] = curve_metric(e["rms"], "h/H", f"gauge {name}: RMS of h_sim/H - h_exp/H at the experiment's "
-                                            f"samples within the run ({e['n_points']} points, {len(files)} experimental series)")
+            m[f"{name}_rms"] = curve_metric(e["rms"], "h/H", f"gauge {name}: RMS of h_sim/H - h_exp/H at the "
+                                            f"experiment's samples within the run ({e['n_points']} points, "
+                                            f"{len(files)} experimental series)")
             m[f"{name}_bias"] = curve_metric(e["bias"], "h/H", f"gauge {name}: mean of h_sim/H - h_exp/H (same points)")
             if len(files) == 2:
                 spread = M.curve_error(xs[0], ys[0], xs[1], ys[1])
@@ -356,8 +366,8 @@ class Hydrostatic(Validator):
         last = rd.frame(frames[-1][1])
         fl = last.kind == FLUID
         return {"y": ys, "p_depth": pd / len(frames), "x": xs, "p_bottom": pb / len(frames), "n_frames": len(frames),
-                "window": (frames[0][0], frames[-1][0]), "particles_y": last.x[fl, -1], "particles_p": last.pressure[fl],
-                "t_last": frames[-1][0]}
+                "window": (frames[0][0], frames[-1][0]), "particles_y": last.x[fl, -1],
+                "particles_p": last.pressure[fl], "t_last": frames[-1][0]}
 
     def metrics(self, rd):
         h, g, rho = self.theory(rd)
@@ -367,7 +377,8 @@ class Hydrostatic(Validator):
         span = f"over {t0:.3g} <= t <= {t1:.3g} s ({w['n_samples']} samples)"
         m = {"p_A_mean_Pa": metric(w["mean"], "Pa", f"mean of p_A (bottom centre) {span}; reference rho g h with h the "
                                    "initial depth", reference=th, relative=True, bound=P_A_BOUND),
-             "p_A_std_Pa": metric(w["std"], "Pa", f"standard deviation of p_A {span} (the oscillation, report's Graphics 1-2)"),
+             "p_A_std_Pa": metric(w["std"], "Pa",
+                                  f"standard deviation of p_A {span} (the oscillation, report's Graphics 1-2)"),
              "p_A_peak_to_peak_Pa": metric(w["peak_to_peak"], "Pa", f"max - min of p_A {span}")}
         prof = self.profiles(rd)
         if prof is not None:
@@ -375,13 +386,17 @@ class Hydrostatic(Validator):
             ed = (prof["p_depth"] - rho * g * (h - prof["y"])) / th
             eb = (prof["p_bottom"] - th) / th
             ep = (prof["particles_p"] - rho * g * (h - prof["particles_y"])) / th
-            m["profile_depth_rms"] = metric(float(np.sqrt(np.mean(ed**2))), "1", f"RMS over {self.n_profile} pressure probes from "
-                                            f"the bottom to the initial surface at mid-tank of (p - rho g (h - y)) / (rho g h), "
+            m["profile_depth_rms"] = metric(float(np.sqrt(np.mean(ed**2))), "1",
+                                            f"RMS over {self.n_profile} pressure probes from the bottom to the initial "
+                                            "surface at mid-tank of (p - rho g (h - y)) / (rho g h), "
                                             f"time-averaged over {nf}")
-            m["profile_bottom_rms"] = metric(float(np.sqrt(np.mean(eb**2))), "1", f"RMS over {self.n_profile} pressure probes "
-                                             f"along the bottom, wall to wall, of (p - rho g h) / (rho g h), averaged over {nf}")
-            m["particles_rms"] = metric(float(np.sqrt(np.mean(ep**2))), "1", "RMS over the fluid particles of the last frame "
-                                        f"(t = {prof['t_last']:.3g} s) of (P_i - rho g (h - y_i)) / (rho g h) (report's Graphic 3)")
+            m["profile_bottom_rms"] = metric(float(np.sqrt(np.mean(eb**2))), "1",
+                                             f"RMS over {self.n_profile} pressure probes along the bottom, wall to "
+                                             f"wall, of (p - rho g h) / (rho g h), averaged over {nf}")
+            m["particles_rms"] = metric(float(np.sqrt(np.mean(ep**2))), "1",
+                                        "RMS over the fluid particles of the last frame "
+                                        f"(t = {prof['t_last']:.3g} s) of (P_i - rho g (h - y_i)) / (rho g h) "
+                                        "(report's Graphic 3)")
         return m
 
     def plots(self, rd, folder):
@@ -393,8 +408,10 @@ class Hydrostatic(Validator):
         plt = _plt()
         fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), dpi=110)
         ax = axes[0]
-        ax.plot(h - prof["particles_y"], prof["particles_p"], ".", ms=2.5, color="tab:blue", label=f"fluid particles, t = {prof['t_last']:.3g} s")
-        ax.plot(h - prof["y"], prof["p_depth"], "o", mfc="none", color="tab:red", label="probes at mid-tank (time average)")
+        ax.plot(h - prof["particles_y"], prof["particles_p"], ".", ms=2.5, color="tab:blue",
+                label=f"fluid particles, t = {prof['t_last']:.3g} s")
+        ax.plot(h - prof["y"], prof["p_depth"], "o", mfc="none", color="tab:red",
+                label="probes at mid-tank (time average)")
         dd = np.linspace(0, h, 2)
         ax.plot(dd, rho * g * dd, color="tab:green", lw=1.5, label="theory rho g (h - y)")
         ax.set_xlabel("depth h - y (m)")

@@ -122,7 +122,8 @@ def window_stats(t, v, t0: float, t1: float) -> dict:
         nan = float("nan")
         return {"mean": nan, "std": nan, "peak_to_peak": nan, "n_samples": 0}
     w = v[sel]
-    return {"mean": float(w.mean()), "std": float(w.std()), "peak_to_peak": float(np.ptp(w)), "n_samples": int(sel.sum())}
+    return {"mean": float(w.mean()), "std": float(w.std()), "peak_to_peak": float(np.ptp(w)),
+            "n_samples": int(sel.sum())}
 
 
 def convergence_rate(h, err) -> dict:

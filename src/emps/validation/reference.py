@@ -37,10 +37,12 @@ def front_error(t: np.ndarray, front: np.ndarray, a: float, g: float, z_max: flo
     diff = Z_at - Z_exp[sel]
     return {"rms_Z": float(np.sqrt(np.mean(diff**2))), "bias_Z": float(diff.mean()), "n_points": int(sel.sum()),
             "T": T_exp[sel].tolist(), "Z_exp": Z_exp[sel].tolist(), "Z_sim": Z_at.tolist(),
-            "definition": f"Z = front/a, T = t sqrt(2g/a); Z_sim interpolated at the experiment's T for Z_exp <= {z_max:.2f}"}
+            "definition": "Z = front/a, T = t sqrt(2g/a); Z_sim interpolated at the experiment's T for "
+                          f"Z_exp <= {z_max:.2f}"}
 
 
-def hydrostatic_error(t: np.ndarray, p: np.ndarray, rho: float, g: float, depth: float, t0: float = 1.0, t1: float = 3.0) -> dict:
+def hydrostatic_error(t: np.ndarray, p: np.ndarray, rho: float, g: float, depth: float, t0: float = 1.0,
+                      t1: float = 3.0) -> dict:
     """Mean and oscillation (standard deviation, and max - min) of p_A over ``[t0, t1]`` against
     ``rho g h`` (Pa)."""
     sel = (np.asarray(t) >= t0) & (np.asarray(t) <= t1)

@@ -72,7 +72,8 @@ def _wall_entry(case):
     for w in case.geometry.walls:
         if w.name == PART:
             return w
-    raise CaseError(f"case '{case.case.name}': no geometry.walls entry named '{PART}' (the sea wall this validation loads)")
+    raise CaseError(f"case '{case.case.name}': no geometry.walls entry named '{PART}' "
+                    "(the sea wall this validation loads)")
 
 
 def still_level(case) -> float:
@@ -192,7 +193,8 @@ class SeaWall(Validator):
                      "My": f" (about {list(th['point'])}; information only: a difference of the face's push and "
                            "weight, sensitive to the centre of pressure)"}[comp]
             m[f"{comp}_still_mean"] = metric(
-                w["mean"], unit, f"mean {comp} of the fluid on the sea wall {span}, {w['n_samples']} samples; {ref}{extra}",
+                w["mean"], unit,
+                f"mean {comp} of the fluid on the sea wall {span}, {w['n_samples']} samples; {ref}{extra}",
                 reference=th["F"][k] if comp != "My" else th["M"][1], relative=True, bound=bound)
         w = _mean(t, s["Fx"], t0, t1)
         m["Fx_still_std"] = metric(w["std"], "N", f"standard deviation of Fx {span} (the weakly compressible model's "
@@ -207,16 +209,18 @@ class SeaWall(Validator):
             m["Fx_peak_time"] = metric(ta[k], "s", "time of Fx_peak")
             m["Fx_peak_10ms"] = metric(M.averaged_peak(ta, Fx, ta[0], ta[-1] - ta[0], PEAK_AVERAGE_S), "N",
                                        f"largest {1000 * PEAK_AVERAGE_S:g} ms running mean of Fx after the still-water "
-                                       "window (the peak at the time resolution at which the impact load is repeatable)")
+                                       "window (the peak at the time resolution at which the impact load is "
+                                       "repeatable)")
             ti = _crossing_after(t, s["Fx"], IMPACT_FACTOR * Fx_ref, ta[0])
             m["Fx_impact_time"] = metric(ti, "s", f"first time after the still-water window that Fx reaches "
                                          f"{IMPACT_FACTOR:g} x the still water's theoretical load ({Fx_ref:.4g} N)")
             m["Fx_impulse"] = metric(_impulse(t, s["Fx"], ti, IMPULSE_WINDOW_S), "N s",
-                                     f"integral of Fx over the {IMPULSE_WINDOW_S:g} s after Fx_impact_time (trapezoids; "
-                                     "less sensitive to the sampling and to acoustic spikes than the peak)")
+                                     f"integral of Fx over the {IMPULSE_WINDOW_S:g} s after Fx_impact_time "
+                                     "(trapezoids; less sensitive to the sampling and to acoustic spikes than the "
+                                     "peak)")
             kz = int(np.argmin(s["Fz"][after]))
-            m["Fz_min"] = metric(s["Fz"][after][kz], "N", "most negative Fz (the water pressing the wall down) after the "
-                                 "still-water window")
+            m["Fz_min"] = metric(s["Fz"][after][kz], "N", "most negative Fz (the water pressing the wall down) "
+                                 "after the still-water window")
             My = s["My"][after]
             m["My_peak"] = metric(My.max(), "N m", f"largest My about {list(th['point'])} after the still-water window "
                                   "(> 0 tips the wall landward about that point)")
@@ -238,7 +242,8 @@ class SeaWall(Validator):
         if not len(t) or t[-1] < END_MIN_S:
             return {}
         t0, t1 = t[-1] - END_WINDOW_S, t[-1]
-        front = [p.name for p in rd.case.probes if p.kind == "level" and p.point[0] < th["x_toe"] and p.name in rd.probes]
+        front = [p.name for p in rd.case.probes
+                 if p.kind == "level" and p.point[0] < th["x_toe"] and p.name in rd.probes]
         if not front:
             return {}
         sel = (rd.probes["t"] >= t0) & (rd.probes["t"] <= t1)
@@ -268,8 +273,9 @@ class SeaWall(Validator):
         fr = rd.frame(path)
         l0 = rd.case.resolution.l0
         n = int(np.sum((fr.kind == FLUID) & (fr.x[:, 0] > th["x_land"])))
-        return {"overtopping_volume": metric(n * l0**3, "m^3", f"water landward of the sea wall (x > {th['x_land']:.4g} m) "
-                                             f"in the last VTU frame (t = {tl:.4g} s): fluid particles there x l0^3 "
+        return {"overtopping_volume": metric(n * l0**3, "m^3", "water landward of the sea wall "
+                                             f"(x > {th['x_land']:.4g} m) in the last VTU frame (t = {tl:.4g} s): "
+                                             "fluid particles there x l0^3 "
                                              f"({n} particles; information only)")}
 
     def overlay(self, runs, folder):

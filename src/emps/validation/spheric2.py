@@ -84,7 +84,8 @@ class SphericTest2(Validator):
             ee = M.impact(te, ex[name], IMPACT_THRESHOLD_PA, PEAK_WINDOW_S)
             where = f"sensor {name} {WHERE[name]}"
             m[f"{name}_impact_time"] = metric(
-                es["impact_time"], "s", f"{where}: first time p reaches {IMPACT_THRESHOLD_PA:g} Pa (linear between samples)",
+                es["impact_time"], "s",
+                f"{where}: first time p reaches {IMPACT_THRESHOLD_PA:g} Pa (linear between samples)",
                 reference=ee["impact_time"], bound=P1_IMPACT_BOUND_S if name == "P1" else None)
             m[f"{name}_peak"] = metric(
                 es["peak"], "Pa", f"{where}: largest p within {PEAK_WINDOW_S:g} s after the impact time; simulation "
@@ -94,15 +95,16 @@ class SphericTest2(Validator):
                 (t, rd.probes[name], es["impact_time"]), (te, ex[name], ee["impact_time"]), PEAK_WINDOW_S,
                 PEAK_AVERAGE_S, "Pa", f"{where}: largest {1000 * PEAK_AVERAGE_S:g} ms running mean of p centred within "
                 f"{PEAK_WINDOW_S:g} s after the impact time")
-            m[f"{name}_peak_time"] = metric(es["peak_time"], "s", f"{where}: time of the peak", reference=ee["peak_time"])
+            m[f"{name}_peak_time"] = metric(es["peak_time"], "s", f"{where}: time of the peak",
+                                            reference=ee["peak_time"])
             m[f"{name}_impulse"] = metric(
                 _impulse(t, rd.probes[name], es["impact_time"]), "Pa s", f"{where}: integral of p over the "
-                f"{PEAK_WINDOW_S:g} s after the impact time (trapezoids; less sensitive to the sampling and to acoustic "
-                "spikes than the peak; added after the first comparison, information only)",
+                f"{PEAK_WINDOW_S:g} s after the impact time (trapezoids; less sensitive to the sampling and to "
+                "acoustic spikes than the peak; added after the first comparison, information only)",
                 reference=_impulse(te, ex[name], ee["impact_time"]), relative=True)
             e = M.curve_error(t, rd.probes[name], te[in_e], ex[name][in_e])
-            m[f"{name}_rms"] = curve_metric(e["rms"], "Pa", f"{where}: RMS of p_sim - p_exp at the experiment's samples "
-                                            f"over 0-{T_MAX:g} s within the run ({e['n_points']} points)")
+            m[f"{name}_rms"] = curve_metric(e["rms"], "Pa", f"{where}: RMS of p_sim - p_exp at the experiment's "
+                                            f"samples over 0-{T_MAX:g} s within the run ({e['n_points']} points)")
         for name in LEVELS:
             if name not in rd.probes:
                 continue

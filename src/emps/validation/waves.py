@@ -36,7 +36,14 @@ import math
 
 import numpy as np
 
-from emps.walls.motion import goring_duration, goring_path, goring_stroke, solitary_celerity, solitary_k  # noqa: F401  (the wave maker's, one copy)
+# (the wave maker's, one copy: the validation reads them from here)
+from emps.walls.motion import (  # noqa: F401
+    goring_duration,
+    goring_path,
+    goring_stroke,
+    solitary_celerity,
+    solitary_k,
+)
 
 # -- linear waves -------------------------------------------------------------------------------
 

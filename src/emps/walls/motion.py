@@ -232,7 +232,8 @@ def motion_law(m, d: int, gravity) -> Law:
 
     t_file, comps, angle = _read_series(m.file, d)
     if angle is not None and m.hinge is None:
-        raise ValueError(f"motion file '{m.file}' has an angle column: the motion needs hinge (the rotation axis' point)")
+        raise ValueError(f"motion file '{m.file}' has an angle column: the motion needs hinge "
+                         "(the rotation axis' point)")
     if angle is None and (m.hinge is not None or m.axis is not None):
         raise ValueError(f"motion file '{m.file}' has no angle column: hinge and axis are not used")
     if d == 3 and angle is not None and m.axis is None:

@@ -145,7 +145,8 @@ class ParticleWall:
         return np.concatenate([tw, ow]), np.concatenate([td, od])
 
     def describe(self) -> dict:
-        return {"model": self.name, "wall_layers": self.wall_layers, "dummy_layers": self.total_layers - self.wall_layers}
+        return {"model": self.name, "wall_layers": self.wall_layers,
+                "dummy_layers": self.total_layers - self.wall_layers}
 
 
 def obstacle_particles(case, wall_layers: int, total_layers: int, parts: bool = False):

@@ -97,7 +97,8 @@ class WallPolynomial:
 
     @classmethod
     def from_json(cls, data: dict) -> WallPolynomial:
-        p = cls(int(data["dim"]), float(data["radius_density"]), int(data["total_layers"]), source=data.get("source", ""))
+        p = cls(int(data["dim"]), float(data["radius_density"]), int(data["total_layers"]),
+                source=data.get("source", ""))
         for key, c in data["coefficients"].items():
             k = int(key)
             c = np.asarray(c, dtype=np.float64)
@@ -201,7 +202,8 @@ def polynomial_for(model) -> WallPolynomial:
             raise CaseError(f"key 'wall.polynomial_file': fitted for (dim, radius_density, layers) = {have}, "
                             f"this case needs {want}")
         if not all(k in poly.coefs for k in range(1, model.dim + 1)):
-            raise CaseError(f"key 'wall.polynomial_file': needs fits for 1..{model.dim} walls, has {sorted(poly.coefs)}")
+            raise CaseError(f"key 'wall.polynomial_file': needs fits for 1..{model.dim} walls, "
+                            f"has {sorted(poly.coefs)}")
         return poly
     return fit(samples_from_exact(model), model.dim, case.kernel.radius_density, model.equivalent_total_layers, n0,
                "least squares on samples of the exact lattice sums (set-up)")
