@@ -138,13 +138,18 @@ def ramp_envelope(tau, ramp: float):
 
 
 # -- wavemaker ----------------------------------------------------------------------------------
-class WaveMaker(Validator):
-    name = "wavemaker"
-    title = "Regular waves of a piston wavemaker against linear wavemaker theory (Dean & Dalrymple)"
-    key_metrics = ("height_at_paddle_m", "damping_per_m", "period_s", "wavelength_phase_m")
+class _SetupValidator(Validator):
+    """A validator whose ``setup`` reads from the case what the metrics need, raising CaseError
+    where it is missing: ``check`` runs it on the case alone, before the run."""
 
     def check(self, case) -> None:
         self.setup(RunData(None, case, {}, {"t": np.zeros(1)}))
+
+
+class WaveMaker(_SetupValidator):
+    name = "wavemaker"
+    title = "Regular waves of a piston wavemaker against linear wavemaker theory (Dean & Dalrymple)"
+    key_metrics = ("height_at_paddle_m", "damping_per_m", "period_s", "wavelength_phase_m")
 
     def setup(self, rd: RunData) -> dict:
         case = rd.case
@@ -306,13 +311,10 @@ class WaveMaker(Validator):
 
 
 # -- solitary wave run-up -----------------------------------------------------------------------
-class SolitaryRunup(Validator):
+class SolitaryRunup(_SetupValidator):
     name = "solitary_runup"
     title = "Solitary wave run-up on a plane beach against Synolakis (1987)"
     key_metrics = ("runup_m", "celerity_m_s", "incident_height_m")
-
-    def check(self, case) -> None:
-        self.setup(RunData(None, case, {}, {"t": np.zeros(1)}))
 
     def setup(self, rd: RunData) -> dict:
         case = rd.case
