@@ -48,12 +48,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sweep", help="a folder written by emps sweep hydrostatic")
     a = ap.parse_args(argv)
-    from emps.validation import metrics as M
     from emps.validation import VALIDATORS
+    from emps.validation import metrics as M
     from emps.validation.rundata import RunData
 
     val = VALIDATORS["hydrostatic"]
-    print(f"{'run':28s} {'mean (Pa)':>10s} {'error':>8s} {'fitted level':>12s} {'error':>8s} {'amplitude':>9s} {'residual':>8s}")
+    print(f"{'run':28s} {'mean (Pa)':>10s} {'error':>8s} {'fitted level':>12s} {'error':>8s} "
+          f"{'amplitude':>9s} {'residual':>8s}")
     for run in sorted(Path(a.sweep).iterdir()):
         if not (run / "summary.json").is_file():
             continue

@@ -14,7 +14,6 @@ import time
 import numba
 import numpy as np
 
-
 CLOCK = time.perf_counter
 
 
@@ -41,7 +40,8 @@ def main(argv=None):
                          "(one-layer: what the passes would cost if the wall functions were free; the whole step "
                          "is not timed then)")
     ap.add_argument("--cpu", action="store_true",
-                    help="time the calling thread's CPU time instead of wall time (with --threads 1: robust on a busy machine)")
+                    help="time the calling thread's CPU time instead of wall time "
+                         "(with --threads 1: robust on a busy machine)")
     a = ap.parse_args(argv)
     global CLOCK
     if a.cpu:
@@ -88,7 +88,9 @@ def main(argv=None):
     if not a.without_wall_terms:
         res["whole step (driver, rebuilds included)"] = best(steps, 1) / step_reps
     pairs = int(eng.cnt[2, :n_act].sum())
-    print(f"dam break ({a.wall} wall{', terms off' if a.without_wall_terms else ''}) at step {a.steps}, l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: {p.n_fluid} fluid + {p.n_wall} wall + "
+    print(f"dam break ({a.wall} wall{', terms off' if a.without_wall_terms else ''}) at step {a.steps}, "
+          f"l0 = {a.l0} m, re = {r} l0, {a.threads} thread(s){' (CPU time)' if a.cpu else ''}: "
+          f"{p.n_fluid} fluid + {p.n_wall} wall + "
           f"{p.n_dummy} dummy particles; list {pairs / n_act:.1f} entries per fluid row, stride {st}")
     print(f"{'pass':52s} {'us/call':>10s} {'ns/fluid':>9s} {'ns/entry':>9s}")
     for k, v in res.items():

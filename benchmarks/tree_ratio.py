@@ -60,9 +60,9 @@ def main(argv=None) -> int:
             med = {k: statistics.median(v) for k, v in speeds.items()}
             results[th] = {"old": speeds["old"], "new": speeds["new"], "ratio_of_medians": med["new"] / med["old"],
                            "pair_ratios": ratios}
-            print(f"{a.case} {' '.join(a.sets)} threads={th}: old {med['old'] / 1e6:.3f} M, new {med['new'] / 1e6:.3f} M "
-                  f"particle-steps/s; new/old {med['new'] / med['old']:.3f} (pairs {min(ratios):.3f}-{max(ratios):.3f})",
-                  flush=True)
+            print(f"{a.case} {' '.join(a.sets)} threads={th}: old {med['old'] / 1e6:.3f} M, "
+                  f"new {med['new'] / 1e6:.3f} M particle-steps/s; new/old {med['new'] / med['old']:.3f} "
+                  f"(pairs {min(ratios):.3f}-{max(ratios):.3f})", flush=True)
     if a.out:
         a.out.write_text(json.dumps({"case": a.case, "set": a.sets, "results": results}, indent=1))
     return 0

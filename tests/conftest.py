@@ -1,7 +1,11 @@
-import numpy as np
-import pytest
+from emps.cache import configure
 
-from oracle import brute_force_pairs
+configure()  # numba's cache folder before compiled code is imported (oracle, the tests; emps/cache.py)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from oracle import brute_force_pairs  # noqa: E402
 
 
 def lattice(dim: int, half: int, l0: float = 1.0, jitter: float = 0.0, seed: int = 0):
@@ -18,9 +22,9 @@ def lattice(dim: int, half: int, l0: float = 1.0, jitter: float = 0.0, seed: int
 
 class Lattice:
     """A lattice with its brute-force neighbour lists in the engine's flat form: the neighbours
-    of i are ``nbr[off[i]:off[i + 1]]`` (int32, ascending: ``oracle.brute_force_pairs``), every j != i closer than the radius
-    (times 1 + 1e-4, so that no lattice pair at exactly re is left to rounding: the operators
-    mask r >= re themselves)."""
+    of i are ``nbr[off[i]:off[i + 1]]`` (int32, ascending: ``oracle.brute_force_pairs``), every
+    j != i closer than the radius (times 1 + 1e-4, so that no lattice pair at exactly re is left to
+    rounding: the operators mask r >= re themselves)."""
 
     def __init__(self, x, centre, radius):
         self.x = x  #: [n, d]

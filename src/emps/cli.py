@@ -15,27 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from emps.case.schema import CaseError
-
-
-def one_line(text: str) -> str:
-    """``text`` with every character that could break or hide a line (newlines, controls) escaped."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"emps: error: {one_line(message)}\n")
-        raise SystemExit(2)
+from emps._version import __version__
+from emps.cache import configure
+from emps.errors import ArgumentParser, CaseError, one_line
 
 
 def _parser() -> argparse.ArgumentParser:
-    from emps import __version__
     from emps.validation import VALIDATORS
 
-    p = _Parser(prog="emps", description="Explicit MPS solver for free-surface flow")
+    p = ArgumentParser(prog="emps", description="Explicit MPS solver for free-surface flow")
     p.add_argument("--version", action="version", version=f"emps {__version__}")
-    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", parser_class=ArgumentParser)
     r = sub.add_parser("run", help="run a case")
     r.add_argument("case", nargs="?", help="built-in case name or path to a .toml case file "
                    "(with --resume: optional, and it must be the case of the run)")
@@ -47,7 +37,8 @@ def _parser() -> argparse.ArgumentParser:
                    "again when it has none (--set may change only time.end, time.max_steps, checkpoint.* and limits.*)")
     r.add_argument("--overwrite", action="store_true", help="replace the run already in the output folder")
     sub.add_parser("cases", help="list the built-in cases")
-    v = sub.add_parser("validate", help="run a built-in case (or read a finished run) and compare it with experiment/theory")
+    v = sub.add_parser("validate",
+                       help="run a built-in case (or read a finished run) and compare it with experiment/theory")
     v.add_argument("case", help=f"one of the validated cases: {', '.join(VALIDATORS)} (or a case file of that name)")
     v.add_argument("--out", help="output folder (default runs/<case>, or the --from folder)")
     v.add_argument("--from", dest="from_run", metavar="RUN_DIR",
@@ -96,12 +87,11 @@ def cmd_cases(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from emps.runtime.checkpoint import CheckpointError
     from emps.case.schema import load_case
-    from emps.runtime.simulation import Simulation
-
+    from emps.runtime.checkpoint import CheckpointError
     from emps.runtime.loop import announce_compile, interruptible
     from emps.runtime.results import refuse_existing
+    from emps.runtime.simulation import Simulation
 
     if args.resume is not None:
         if args.out is not None:
@@ -196,7 +186,8 @@ def cmd_sweep(args) -> int:
                 progress=not args.quiet)
     bad = [r for r in res.rows if r["status"] != "completed"]
     if not args.quiet:
-        print(f"{len(res.rows)} variants ({len(res.rows) - len(res.ran)} resumed, {len(bad)} not completed) -> {res.csv}")
+        print(f"{len(res.rows)} variants ({len(res.rows) - len(res.ran)} resumed, {len(bad)} not completed) "
+              f"-> {res.csv}")
     for r in bad:
         sys.stderr.write(f"emps: variant {r['variant']}: {r['status']}: {r['message']}\n")
     return 1 if bad else 0
@@ -285,7 +276,8 @@ def cmd_wallfit(args) -> int:
         terms = " + ".join(f"({v:.6g})" + "".join(f" s{a + 1}^{e}" if e > 1 else (f" s{a + 1}" if e else "")
                                                    for a, e in enumerate(ex)) for v, ex in zip(c, monomials(kk)))
         print(f"  {names[kk]}: Z = {terms}".replace("s1", "s" if kk == 1 else "s1"))
-    print(f"max relative error |Z - Z_run| / Z_run (samples with Z_run >= {REL_FLOOR:.0%} n0), and max |Z - Z_run| / n0:")
+    print(f"max relative error |Z - Z_run| / Z_run (samples with Z_run >= {REL_FLOOR:.0%} n0), "
+          "and max |Z - Z_run| / n0:")
     print(f"  {'':18s} {'samples':>8s} {'polynomial':>12s} {'exact table':>12s} {'poly / n0':>10s} {'table / n0':>10s}")
     for kk in sorted(poly.coefs):
         sel = k == kk
@@ -319,6 +311,7 @@ def cmd_bench(args) -> int:
 
 
 def main(argv=None) -> int:
+    configure()  # (before the first import of compiled code: emps/cache.py)
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()

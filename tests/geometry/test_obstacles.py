@@ -1,4 +1,4 @@
-"""Box obstacles (``geometry.obstacles``, walls/obstacles.py) with both wall models: no fluid
+"""Box obstacles (``geometry.obstacles``) with both wall models: no fluid
 inside a box, wall particles filling it to the wall's depth, the one-layer wall's planar faces
 (distances against brute force) and its removed layers (number density equal to the multi-layer
 wall's around the box, also for a box off the tank's lattice, and the direct sum over the removed
@@ -12,10 +12,10 @@ from scipy.spatial import cKDTree
 
 from emps import Simulation, load_case
 from emps.case.schema import CaseError
+from emps.geometry.obstacles import obstacle_boxes
 from emps.particles import OUT
 from emps.walls.one_layer import terms as T
 from wall_elements import element_distances, engine_density, input_order, removed_density
-from emps.geometry.obstacles import obstacle_boxes
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 L0 = 0.02
@@ -155,7 +155,8 @@ def test_one_layer_density_equals_multilayer_around_box(which):
     nodes every l0/8); and the removed layers' share is the direct sum over their points."""
     dim, lo, hi = BOXES[which]
     radii = {f"kernel.radius_{k}": 3.5 for k in ("density", "gradient", "laplacian")}  # 3 layers, 2 removed
-    multi, one = [Simulation(_case(dim, lo, hi, **{"wall.model": model, **radii})) for model in ("particles", "one-layer")]
+    multi, one = [Simulation(_case(dim, lo, hi, **{"wall.model": model, **radii}))
+                  for model in ("particles", "one-layer")]
     nf = one.particles.n_fluid
     assert np.array_equal(multi.particles.x[: multi.particles.n_fluid], one.particles.x[:nf])
     xf = one.particles.x[:nf].copy()

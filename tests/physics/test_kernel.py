@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from emps.physics.kernel import LatticeConstants, in_support, initial_number_density, laplacian_lambda, weight, weight_np
+from emps.physics.kernel import (
+    LatticeConstants,
+    in_support,
+    initial_number_density,
+    laplacian_lambda,
+    weight,
+    weight_np,
+)
 
 # Values quoted in the issue (computed from the lattice definition, 5 significant digits).
 KNOWN = [(3.5, 2, 25.892, 3.0337), (2.1, 2, 6.5397, None), (2.1, 3, 14.419, None)]
@@ -24,7 +31,8 @@ def test_n0_by_hand_2d_re21():
 
 
 def test_lambda_scales_with_l0_squared():
-    assert laplacian_lambda(3.5, 2, 0.012) == pytest.approx(LatticeConstants.compute(3.5, 2).lambda0 * 0.012**2, rel=1e-14)
+    expected = LatticeConstants.compute(3.5, 2).lambda0 * 0.012**2
+    assert laplacian_lambda(3.5, 2, 0.012) == pytest.approx(expected, rel=1e-14)
 
 
 def test_weight_function_is_the_formula_and_in_support_masks_it():

@@ -10,8 +10,8 @@ from emps.stepper import passes
 from emps.stepper.warmup import compile_passes
 
 #: the compiled parallel loops of the passes this case runs (``passes.STAGES``)
-PASSES = tuple(getattr(passes, f"_{name}_loop") for name in ("predict", "density", "density_rows",
-                                                            "density_rows_serial", "walls", "smooth", "pmin", "correct"))
+PASSES = tuple(getattr(passes, f"_{name}_loop") for name in (
+    "predict", "density", "density_rows", "density_rows_serial", "walls", "smooth", "pmin", "correct"))
 
 
 @pytest.mark.parametrize("wall", ["particles", "one-layer"])

@@ -15,11 +15,11 @@ import pytest
 from numba import njit
 from scipy.spatial import cKDTree
 
-from wall_elements import engine_density, input_order, removed_density
 from emps import Simulation, load_case
 from emps.particles import OUT
 from emps.walls.one_layer import terms as T
 from emps.walls.one_layer.wallfit import classify
+from wall_elements import engine_density, input_order, removed_density
 
 ROUNDING = 1e-12  # relative; sums of ~100 terms of size <= re/r in double precision
 QUIET = {"output.vtu": False, "output.snapshots": False}
@@ -31,7 +31,8 @@ def _column_3d(**over):
     and their edges and corners, and hits the far wall."""
     data = {"case": {"name": "column3d", "dim": 3}, "fluid": {"gravity": [0.0, 0.0, -9.8]},
             "resolution": {"l0": 0.012},
-            "geometry": {"tank": [0.144, 0.072, 0.096], "fluid": [{"min": [0.0, 0.0, 0.0], "max": [0.048, 0.072, 0.072]}]},
+            "geometry": {"tank": [0.144, 0.072, 0.096],
+                         "fluid": [{"min": [0.0, 0.0, 0.0], "max": [0.048, 0.072, 0.072]}]},
             "output": {"vtu": False, "snapshots": False}, "wall": {"model": "one-layer"}}
     return load_case(data, over)
 

@@ -105,7 +105,8 @@ def _spawn(cfg: dict, timeout: float) -> dict:
     cmd = [sys.executable, "-m", "emps.bench", "--one", json.dumps(cfg)]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if r.returncode != 0:
-        raise RuntimeError(f"configuration {cfg} failed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}")
+        why = r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode
+        raise RuntimeError(f"configuration {cfg} failed: {why}")
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -172,12 +173,13 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         wall = r["wall"]
         lines.append(f"{r['l0_m']:8.5f} {r['radius']:5.1f} {wall:>10s} {r['threads']:3d} {r['particles']:9d} "
-                     f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} {r['particle_steps_per_s'] / 1e6:11.2f} "
+                     f"{r['steps']:6d} {r['loop_s']:8.3f} {r['compile_s']:9.2f} "
+                     f"{r['particle_steps_per_s'] / 1e6:11.2f} "
                      f"{r['ns_per_particle_step']:9.1f} {r['cpu_ns_per_particle_step']:7.0f} {r['rebuilds']:8d} "
                      f"{r['peak_rss_MB']:8.0f} "
                      f"{r['emps_bytes_per_particle']:10.0f}"
-                     + (f" {r.get('achieved_GB_s', float('nan')):6.0f} {r.get('peak_fraction', float('nan')) * 100:6.1f}"
-                        if gpu else ""))
+                     + (f" {r.get('achieved_GB_s', float('nan')):6.0f} "
+                        f"{r.get('peak_fraction', float('nan')) * 100:6.1f}" if gpu else ""))
     return "\n".join(lines)
 
 
@@ -211,17 +213,12 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        sys.stderr.write(f"emps: error: {message}\n")
-        raise SystemExit(2)
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--case", default="dambreak", choices=BENCH_CASES,
                    help="dambreak (2D, default) or dambreak3d (SPHERIC Test 2, 3D)")
     p.add_argument("--sizes", type=float, nargs="+", default=None, metavar="L0",
-                   help=f"particle spacings l0 (m) (default: {' '.join(map(str, SIZES))}; 3D: {' '.join(map(str, SIZES_3D))})")
+                   help=f"particle spacings l0 (m) (default: {' '.join(map(str, SIZES))}; "
+                        f"3D: {' '.join(map(str, SIZES_3D))})")
     p.add_argument("--radii", type=float, nargs="+", default=list(RADII), metavar="R", help="re / l0 of all operators")
     p.add_argument("--threads", type=int, nargs="+", default=list(THREADS), metavar="N")
     p.add_argument("--walls", nargs="+", default=None, metavar="MODEL",
@@ -236,8 +233,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "wall only; reports the memory bandwidth it reaches against the GPU's peak)")
 
 
-def validate(args) -> None:
-    from emps.case.schema import CaseError
+def check_arguments(args) -> None:
+    """Fill in the defaults that depend on other arguments (sizes, walls) and raise ``CaseError``
+    (one line) for an argument out of range."""
+    from emps.errors import CaseError
     from emps.walls import WALL_MODELS
 
     cuda = getattr(args, "device", "cpu") == "cuda"
@@ -247,7 +246,10 @@ def validate(args) -> None:
         else:
             args.sizes = list(SIZES_3D if args.case == "dambreak3d" else SIZES)
     if args.quick:
-        floor = (0.015 if args.case == "dambreak3d" else 0.0006) if cuda else (0.022 if args.case == "dambreak3d" else 0.003)
+        if cuda:
+            floor = 0.015 if args.case == "dambreak3d" else 0.0006
+        else:
+            floor = 0.022 if args.case == "dambreak3d" else 0.003
         args.sizes = [s for s in args.sizes if s >= floor] or args.sizes[:3]
         args.steps = min(args.steps, 100)
     for s in args.sizes:
@@ -279,7 +281,7 @@ def validate(args) -> None:
 
 
 def main_bench(args) -> int:
-    validate(args)
+    check_arguments(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -323,14 +325,19 @@ def main_bench(args) -> int:
         print(_host_line(meta.get("host_check_start"), "start"))
         print(_host_line(meta.get("host_check_end"), "end"))
     if args.device == "cuda" and rows:
-        print(f"\nGPU: {rows[-1].get('gpu', '?')}, peak memory bandwidth {rows[-1].get('peak_GB_s', float('nan')):.0f} GB/s; "
+        print(f"\nGPU: {rows[-1].get('gpu', '?')}, "
+              f"peak memory bandwidth {rows[-1].get('peak_GB_s', float('nan')):.0f} GB/s; "
               "GB/s: the estimated memory traffic of a step (emps.gpu.bench) times the steps per second")
     print(f"\nwrote {out / 'bench.json'} and {out / 'bench.png'}")
     return 0
 
 
 def main(argv=None) -> int:
-    ap = _Parser(prog="python -m emps.bench")
+    from emps.cache import configure
+    from emps.errors import ArgumentParser
+
+    configure()  # (before the first import of compiled code: emps/cache.py)
+    ap = ArgumentParser(prog="python -m emps.bench")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--host-check", type=int, help=argparse.SUPPRESS)
     add_arguments(ap)
@@ -345,7 +352,7 @@ def main(argv=None) -> int:
         print(json.dumps(run_one(c["l0"], c["radius"], c["wall"], c["threads"], c["steps"], c["warmup"],
                                  c.get("case", "dambreak"), c.get("device", "cpu"))))
         return 0
-    from emps.case.schema import CaseError
+    from emps.errors import CaseError
 
     try:
         return main_bench(args)

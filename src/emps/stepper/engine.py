@@ -35,7 +35,7 @@ from emps.stepper.params import step_params
 from emps.stepper.state import Fields, Grid, Lists, Request, StepState, Work, clock_arrays, new_clock, set_clock
 from emps.walls.hooks import TermData, no_term_data
 from emps.walls.motion import NO_MOTION, mark_moving_built, place_moving
-from emps.walls.particles import NO_WALL_PARAMS
+from emps.walls.multilayer import NO_WALL_PARAMS
 
 
 @lru_cache(maxsize=None)

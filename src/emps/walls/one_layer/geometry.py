@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from emps.geometry.lattice import cells, tank_shell
-from emps.walls.one_layer.lattice import box_difference, index_boxes_to_faces
+from emps.walls.one_layer.tables import box_difference, index_boxes_to_faces
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,7 @@ class WallGeometry:
 
     # -- builders ---------------------------------------------------------------------------------
     @classmethod
-    def tank(cls, tank, l0: float, wall_layers: int, total_layers: int) -> "WallGeometry":
+    def tank(cls, tank, l0: float, wall_layers: int, total_layers: int) -> WallGeometry:
         """The open-top tank ``[0, L_1] x ... x [0, L_d]`` re-meshed at l0 (as ``geometry.tank_shell``):
         side walls and floor as elements, its first lattice layer as particles, layers
         ``2..wall_layers`` (and ``wall_layers+1..total_layers``, density only) as virtual boxes."""
@@ -152,7 +152,7 @@ class WallGeometry:
 
     def add_box_obstacle(self, lo, hi, wall_layers: int, total_layers: int, exposed=None) -> None:
         """A solid box ``[lo, hi]`` (m) inside the fluid, re-meshed at l0 on its own lattice
-        (cells ``lo + (i + 1/2) l0``, a whole number per axis; ``walls.obstacles``). ``exposed``:
+        (cells ``lo + (i + 1/2) l0``, a whole number per axis; ``geometry.obstacles``). ``exposed``:
         per axis, whether the lower and upper faces meet the fluid; by default all do but the
         bottom of a box standing on the floor (``lo[-1] = 0``). Unexposed faces get no element
         and the layers are counted from the exposed faces only, so that they do not overlap the
