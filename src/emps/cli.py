@@ -18,6 +18,7 @@ import numpy as np
 from emps._version import __version__
 from emps.cache import configure
 from emps.errors import ArgumentParser, CaseError, one_line
+from emps.outputs import runfolder as rf
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -88,9 +89,9 @@ def cmd_cases(args) -> int:
 
 def cmd_run(args) -> int:
     from emps.case.schema import load_case
+    from emps.outputs.runfolder import refuse_existing
     from emps.runtime.checkpoint import CheckpointError
     from emps.runtime.loop import announce_compile, interruptible
-    from emps.runtime.results import refuse_existing
     from emps.runtime.simulation import Simulation
 
     if args.resume is not None:
@@ -143,10 +144,10 @@ def _left(n: int) -> str:
 
 
 def _resumable(out: Path) -> bool:
-    from emps.runtime.results import read_status
+    from emps.outputs.runfolder import read_status
 
     status = read_status(out)[0]
-    return status in ("running", "interrupted", "failed") or (status is None and (out / "checkpoints").is_dir())
+    return status in ("running", "interrupted", "failed") or (status is None and (out / rf.CHECKPOINTS).is_dir())
 
 
 def _covers(res) -> str:
@@ -154,7 +155,7 @@ def _covers(res) -> str:
     import json
 
     try:
-        doc = json.loads((res.out / "validation.json").read_text(encoding="utf-8"))
+        doc = json.loads((res.out / rf.VALIDATION).read_text(encoding="utf-8"))
         t, end = float(doc["t_end"]), float(doc["case_end_s"])
     except (OSError, ValueError, KeyError, TypeError):
         return ""

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from emps.errors import CaseError
+from emps.outputs import runfolder as rf
 
 #: fluid particles drawn per frame at most (an even subsample beyond: large 3D runs stay quick)
 MAX_DRAWN = 60000
@@ -56,7 +57,7 @@ def mp4_available() -> bool:
 
 def read_pvd(run_dir: Path) -> list[tuple[float, Path]]:
     """(time, VTU path) of every frame listed in ``run_dir/particles.pvd``, in time order."""
-    pvd = Path(run_dir) / "particles.pvd"
+    pvd = Path(run_dir) / rf.PVD
     if not pvd.is_file():
         raise CaseError(f"RUN_DIR '{run_dir}': no particles.pvd (the run wrote no VTU frames: is it a run folder, "
                         "with output.vtu = true?)")
@@ -86,7 +87,7 @@ def _read_frame(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _run_parameters(run_dir: Path) -> dict | None:
     try:
-        s = json.loads((Path(run_dir) / "summary.json").read_text(encoding="utf-8"))
+        s = json.loads((Path(run_dir) / rf.SUMMARY).read_text(encoding="utf-8"))
         return s["parameters"] if isinstance(s.get("parameters"), dict) else None
     except (OSError, ValueError, KeyError, TypeError):
         return None
@@ -247,7 +248,7 @@ def write_animation(run_dir: Path, path: Path | None = None, fps: float = 10.0) 
         raise CaseError(f"RUN_DIR '{run_dir}': no such folder")
     if isinstance(fps, bool) or not isinstance(fps, int | float) or not (0 < fps <= 100):
         raise CaseError(f"--fps {fps}: must be a number of frames per second above 0 and at most 100")
-    path = Path(path) if path is not None else run_dir / ("animation.mp4" if mp4_available() else "animation.gif")
+    path = Path(path) if path is not None else run_dir / rf.ANIMATIONS[0 if mp4_available() else 1]
     fmt = _check_out(path)
     fr = _Frames(run_dir)
     painter = _Painter(fr)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from emps.outputs.files import atomic_write
+from emps.outputs.runfolder import VTU
 
 _VTK_TYPES = {np.dtype(np.float64): "Float64", np.dtype(np.float32): "Float32", np.dtype(np.int32): "Int32",
               np.dtype(np.int64): "Int64", np.dtype(np.int8): "Int8", np.dtype(np.uint8): "UInt8"}
@@ -77,7 +78,7 @@ class PvdWriter:
         self.folder = Path(folder)
         self.name = name
         self.entries: list[tuple[float, str]] = []
-        (self.folder / "vtu").mkdir(parents=True, exist_ok=True)
+        (self.folder / VTU).mkdir(parents=True, exist_ok=True)
 
     def write(self, t: float, x: np.ndarray, fields: dict[str, np.ndarray]) -> None:
         fname = f"vtu/{self.name}_{len(self.entries):05d}.vtu"
@@ -93,7 +94,7 @@ class PvdWriter:
         """Continue a collection (a resumed run): entries ``0..len(times)-1`` are kept, later VTU
         files (written after the checkpoint) are removed, and the ``.pvd`` is rewritten."""
         self.entries = [(float(t), f"vtu/{self.name}_{k:05d}.vtu") for k, t in enumerate(times)]
-        for f in (self.folder / "vtu").glob(f"{self.name}_*.vtu"):
+        for f in (self.folder / VTU).glob(f"{self.name}_*.vtu"):
             stem = f.stem[len(self.name) + 1:]
             if not stem.isdigit() or int(stem) >= len(self.entries):
                 f.unlink()

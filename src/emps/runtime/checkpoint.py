@@ -37,10 +37,11 @@ import numpy as np
 
 from emps._version import __version__
 from emps.case.schema import Case, CaseError, load_case, resolved
+from emps.outputs import runfolder as rf
 from emps.outputs.files import _fsync_dir
 
 FORMAT = 1
-FOLDER = "checkpoints"
+FOLDER = rf.CHECKPOINTS
 #: keys a resumed run may change: how long it goes on, how it checkpoints, its memory limit, where
 #: it runs (run.device: the CPU and GPU engines hold the same state)
 RESUME_MAY_CHANGE = ("time.end", "time.max_steps", "checkpoint", "limits", "run")

@@ -32,16 +32,17 @@ import numba
 import numpy as np
 
 from emps._version import __version__
-from emps.runtime import checkpoint
 from emps.case.schema import resolved
 from emps.errors import one_line
-from emps.runtime.interrupt import StopRequest
-from emps.runtime.results import RunResult, RunUnstable, clear_run_folder
+from emps.outputs import runfolder as rf
 from emps.outputs.files import CsvWriter, LineWriter, write_json
+from emps.outputs.runfolder import clear_run_folder
 from emps.outputs.snapshots import SnapshotWriter
 from emps.outputs.vtu import PvdWriter
 from emps.particles import OUT
-
+from emps.runtime import checkpoint
+from emps.runtime.interrupt import StopRequest
+from emps.runtime.results import RunResult, RunUnstable
 
 
 @contextlib.contextmanager
@@ -199,30 +200,30 @@ class RunLoop:
         sim, p, out, loop = self.sim, self.sim.particles, self.out, self.loop
         axes = ["x", "y", "z"][: p.dim]
         # before the first step: the folder says what it holds (the resolved case, status running)
-        _guarded("summary.json", write_json, out / "summary.json", {
+        _guarded(rf.SUMMARY, write_json, out / rf.SUMMARY, {
             "case": sim.case.case.name, "dim": sim.case.case.dim, "status": "running",
             "message": f"running since {time.strftime('%Y-%m-%dT%H:%M:%S')} (pid {os.getpid()}); a run killed "
                        "since leaves this status: emps run --resume continues it",
             "pid": os.getpid(), "n_fluid": p.n_fluid, "n_wall": p.n_wall, "n_dummy": p.n_dummy,
             "steps": sim.steps, "t_end": sim.t, "resumed_at_steps": loop.resumed_at,
             "emps_version": __version__, "parameters": resolved(sim.case)})
-        self.run_log = _guarded("run.log", LineWriter, out / "run.log", "", resume is not None)
+        self.run_log = _guarded(rf.RUN_LOG, LineWriter, out / rf.RUN_LOG, "", resume is not None)
         self.writers.append(self.run_log)
-        self.probe_csv = _guarded("probes.csv", CsvWriter, out / "probes.csv", ["t"] + sim.probes.names, loop.rows)
+        self.probe_csv = _guarded(rf.PROBES, CsvWriter, out / rf.PROBES, ["t"] + sim.probes.names, loop.rows)
         self.writers.append(self.probe_csv)
         self.force_csv = None
         if sim.forces is not None:  # (written as probes.csv is, at the same times: outputs.forces)
-            self.force_csv = _guarded("forces.csv", CsvWriter, out / "forces.csv", ["t"] + sim.forces.columns,
+            self.force_csv = _guarded(rf.FORCES, CsvWriter, out / rf.FORCES, ["t"] + sim.forces.columns,
                                       loop.force_rows)
             self.writers.append(self.force_csv)
         rows = [[e["step"], e["t"], e["particle"]] + e["position"] for e in sim.out_log]
-        self.out_csv = _guarded("particles_out.csv", CsvWriter, out / "particles_out.csv",
+        self.out_csv = _guarded(rf.PARTICLES_OUT, CsvWriter, out / rf.PARTICLES_OUT,
                                 ["step", "t", "particle"] + axes, rows)
         self.writers.append(self.out_csv)
         if "vtu" in self.events:
-            self.pvd = _guarded("particles.pvd", PvdWriter, out)
-            _guarded("particles.pvd", self.pvd.restore, loop.pvd_times)
-        snaps = out / "snapshots"
+            self.pvd = _guarded(rf.PVD, PvdWriter, out)
+            _guarded(rf.PVD, self.pvd.restore, loop.pvd_times)
+        snaps = out / rf.SNAPSHOTS
         if "snapshot" in self.events:
             _guarded("snapshots/", snaps.mkdir, 0o777, False, True)
         for f in snaps.glob("snapshot_*.png") if snaps.is_dir() else []:  # after the checkpoint, or older runs
@@ -238,7 +239,7 @@ class RunLoop:
         """One line of run.log, at the current step and time or at those given (an event's)."""
         sim = self.sim
         step, t = (sim.steps if step is None else step), (sim.t if t is None else t)
-        _guarded("run.log", self.run_log.line, f"{time.strftime('%Y-%m-%dT%H:%M:%S')} step {step} t={t:.9g}: {msg}")
+        _guarded(rf.RUN_LOG, self.run_log.line, f"{time.strftime('%Y-%m-%dT%H:%M:%S')} step {step} t={t:.9g}: {msg}")
 
     def due(self) -> list[str]:
         t, c = self.sim.t, self.loop.counts
@@ -252,11 +253,11 @@ class RunLoop:
                 if k == "probe":
                     row = [sim.t] + sim.probes.sample(p)
                     frow = [sim.t] + sim.sample_forces() if self.force_csv is not None else None
-                    _guarded("probes.csv", self.probe_csv.row, row)
+                    _guarded(rf.PROBES, self.probe_csv.row, row)
                     loop.rows.append(row)
                     if frow is not None:
                         try:
-                            _guarded("forces.csv", self.force_csv.row, frow)
+                            _guarded(rf.FORCES, self.force_csv.row, frow)
                         except OutputFailed:  # the probe row is due again with it (resume rewrites probes.csv)
                             loop.rows.pop()
                             raise
@@ -281,7 +282,7 @@ class RunLoop:
         """Particles that left the domain since the last call: to particles_out.csv and run.log."""
         sim, loop = self.sim, self.loop
         for e in sim.out_log[loop.out_logged:]:
-            _guarded("particles_out.csv", self.out_csv.row, [e["step"], e["t"], e["particle"]] + e["position"])
+            _guarded(rf.PARTICLES_OUT, self.out_csv.row, [e["step"], e["t"], e["particle"]] + e["position"])
             self.log(f"fluid particle {e['particle']} left the domain at t = {e['t']:.6g} s, "
                      f"({', '.join(f'{v:.4g}' for v in e['position'])}) m", step=e["step"], t=e["t"])
             loop.out_logged += 1
@@ -476,7 +477,7 @@ class RunLoop:
             "parameters": resolved(case),
         }
         try:
-            write_json(out / "summary.json", summary)
+            write_json(out / rf.SUMMARY, summary)
         except OSError as e:
             summary["status"] = "failed"
             summary["message"] = "; ".join(m for m in (message, f"writing summary.json failed: {e.strerror or e}") if m)

@@ -14,16 +14,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from emps.geometry.fluid import fluid_particles
 from emps.case.params import RunParameters
 from emps.case.schema import Case, CaseError
+from emps.geometry.fluid import fluid_particles
+from emps.outputs import runfolder as rf
 from emps.outputs.forces import ForceSet
 from emps.outputs.probes import ProbeSet
-from emps.physics.density import DENSITY_CONTINUITY, hydrostatic_pressure
 from emps.particles import FLUID, Particles
+from emps.physics.density import DENSITY_CONTINUITY, hydrostatic_pressure
+from emps.runtime.results import RunResult, RunUnstable
 from emps.stepper.control import LEFT_DOMAIN, UNSTABLE
 from emps.stepper.engine import Engine
-from emps.runtime.results import RunResult, RunUnstable
 from emps.walls import WALL_MODELS
 from emps.walls.motion import MovingWalls
 
@@ -240,7 +241,7 @@ class Simulation:
                 notes[-1] += f"; resuming from {ck.path.name}"
         else:
             try:
-                params = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["parameters"]
+                params = json.loads((folder / rf.SUMMARY).read_text(encoding="utf-8"))["parameters"]
                 if not isinstance(params, dict):
                     raise TypeError("parameters is not a table")
             except FileNotFoundError:
@@ -271,8 +272,8 @@ class Simulation:
         The summary's status is ``completed``, ``unstable`` (NaN, runaway speed, too many particles
         out), ``interrupted`` (SIGINT/SIGTERM: the step is finished and checkpointed) or ``failed``
         (an output could not be written, e.g. a full disk)."""
+        from emps.outputs.runfolder import FolderLock, refuse_existing
         from emps.runtime.loop import RunLoop
-        from emps.runtime.results import FolderLock, refuse_existing
 
         resume = self.resume_point
         own = resume.folder if resume is not None else None
@@ -346,7 +347,7 @@ def read_probes(path: str | Path) -> dict[str, np.ndarray]:
     """Read a run's ``probes.csv`` (or its folder) into arrays by column name."""
     path = Path(path)
     if path.is_dir():
-        path = path / "probes.csv"
+        path = path / rf.PROBES
     with open(path, encoding="utf-8") as f:
         names = f.readline().strip().split(",")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from emps.case.schema import Case, CaseError, load_case, read_case_dict
+from emps.outputs import runfolder as rf
 from emps.outputs.files import atomic_write, write_json
 from emps.validation.base import Validator
 from emps.validation.cases import DamBreak, Hydrostatic, KoshizukaOka, Lobovsky
@@ -77,7 +78,7 @@ def validate(case: str | Path, out: str | Path | None = None, from_run: str | Pa
         if rd.case.case.name != v.name:
             raise CaseError(f"--from '{from_run}': that run is case '{rd.case.case.name}', not '{v.name}'")
         if rd.status != "completed":
-            from emps.runtime.results import describe_folder
+            from emps.outputs.runfolder import describe_folder
 
             span = "" if rd.status == "running" else \
                 f" (it stopped at t = {rd.summary.get('t_end') or 0:.4g} s of {rd.case.time.end:g} s)"
@@ -86,15 +87,15 @@ def validate(case: str | Path, out: str | Path | None = None, from_run: str | Pa
                                            f"continue it with emps run --resume {from_run}, then validate it"))
         out = Path(out) if out is not None else rd.run_dir
     else:
+        from emps.outputs.runfolder import refuse_existing
         from emps.runtime.loop import announce_compile
-        from emps.runtime.results import refuse_existing
         from emps.runtime.simulation import Simulation
 
         c = load_case(case, overrides)
         v.check(c)
         out = Path(out) if out is not None else Path("runs") / c.case.name
         if not overwrite:
-            refuse_existing(out, f"validate it with --from {out}, or " if (out / "summary.json").exists() else "")
+            refuse_existing(out, f"validate it with --from {out}, or " if (out / rf.SUMMARY).exists() else "")
         announce_compile(c, progress)
         Simulation(c).run(out, progress=progress, overwrite=overwrite)
         rd = RunData.load(out)
@@ -113,7 +114,7 @@ def validate_run(rd: RunData, v: Validator, out: Path, report: bool = True) -> V
         "case_end_s": rd.case.time.end,  # (t_end below it: the metrics cover t = 0 to t_end only)
         "metrics": metrics,
     }
-    write_json(out / "validation.json", doc)
+    write_json(out / rf.VALIDATION, doc)
     res = ValidationResult(v.name, rd.status, metrics, out, rd.run_dir)
     if report:
         write_report(rd, v, res)
@@ -121,7 +122,7 @@ def validate_run(rd: RunData, v: Validator, out: Path, report: bool = True) -> V
 
 
 def write_report(rd: RunData, v: Validator, res: ValidationResult) -> Path:
-    plots = res.out / "plots"
+    plots = res.out / rf.PLOTS
     plots.mkdir(exist_ok=True)
     figs = v.plots(rd, plots)
     s = rd.summary
@@ -148,7 +149,7 @@ def write_report(rd: RunData, v: Validator, res: ValidationResult) -> Path:
     lines.append("")
     for cap, f in figs:
         lines += [f"## {cap}", "", f"![{cap}](plots/{f})", ""]
-    path = res.out / "report.md"
+    path = res.out / rf.REPORT
     atomic_write(path, "\n".join(lines))
     return path
 
@@ -156,6 +157,6 @@ def write_report(rd: RunData, v: Validator, res: ValidationResult) -> Path:
 def read_validation(folder: str | Path) -> dict | None:
     """``validation.json`` of a folder, or None when absent or unreadable."""
     try:
-        return json.loads((Path(folder) / "validation.json").read_text(encoding="utf-8"))
+        return json.loads((Path(folder) / rf.VALIDATION).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from emps.case.schema import Case, CaseError, load_case
+from emps.outputs import runfolder as rf
 from emps.outputs.vtu import read_vtu_points
 from emps.runtime.simulation import read_probes
 
@@ -28,7 +29,7 @@ class RunData:
     def load(cls, run_dir: str | Path) -> RunData:
         """Read ``summary.json`` and ``probes.csv`` of an emps run folder; CaseError if it is not one."""
         run_dir = Path(run_dir)
-        s_path = run_dir / "summary.json"
+        s_path = run_dir / rf.SUMMARY
         try:
             summary = json.loads(s_path.read_text(encoding="utf-8"))
             params = summary["parameters"]
@@ -45,9 +46,9 @@ class RunData:
         except (OSError, ValueError) as e:
             raise CaseError(f"--from '{run_dir}': probes.csv cannot be read: {e}") from None
         forces = {}
-        if (run_dir / "forces.csv").is_file():
+        if (run_dir / rf.FORCES).is_file():
             try:
-                forces = read_probes(run_dir / "forces.csv")
+                forces = read_probes(run_dir / rf.FORCES)
             except (OSError, ValueError) as e:
                 raise CaseError(f"--from '{run_dir}': forces.csv cannot be read: {e}") from None
         return cls(run_dir, case, summary, probes, forces)
@@ -58,7 +59,7 @@ class RunData:
 
     def frames(self) -> list[tuple[float, Path]]:
         """(time s, path) of every VTU frame listed in ``particles.pvd``, in time order."""
-        pvd = self.run_dir / "particles.pvd" if self.run_dir is not None else None
+        pvd = self.run_dir / rf.PVD if self.run_dir is not None else None
         if pvd is None or not pvd.exists():
             return []
         text = pvd.read_text(encoding="utf-8")

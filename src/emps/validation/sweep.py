@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from emps.case.schema import CaseError, load_case, parse_value, read_case_dict, resolved
+from emps.outputs import runfolder as rf
 from emps.outputs.files import atomic_write, write_json
 
 #: s to wait for a Dask scheduler before giving up
@@ -143,7 +144,7 @@ def _jsonable(obj):
 def _completed(run_dir: Path, expected: dict) -> dict | None:
     """The summary of a completed run in ``run_dir`` with exactly the ``expected`` parameters."""
     try:
-        s = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+        s = json.loads((run_dir / rf.SUMMARY).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     if s.get("status") != "completed" or _jsonable(s.get("parameters")) != expected:
