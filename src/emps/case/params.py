@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emps.geometry.lattice import domain_bounds
 from emps.case.schema import Case
+from emps.geometry.lattice import domain_bounds
+from emps.physics.density import DENSITY_MODELS, SHIFTING_MODELS, SURFACE_MODELS, flat_surface_asymmetry
 from emps.physics.kernel import LatticeConstants
 from emps.physics.operators import GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian_coefficient
-from emps.physics.density import DENSITY_MODELS, SHIFTING_MODELS, SURFACE_MODELS, flat_surface_asymmetry
 from emps.physics.pairs import COLLISION_MODELS
 from emps.physics.pressure import PressureModel, make_pressure_model
 
@@ -72,7 +72,7 @@ class RunParameters:
     dpc_background_min: float = 0.0  #: Pa
 
     @classmethod
-    def from_case(cls, case: Case, total_layers: int) -> "RunParameters":
+    def from_case(cls, case: Case, total_layers: int) -> RunParameters:
         """The parameters of ``case`` with a wall ``total_layers`` deep (the domain bounds follow it)."""
         d = case.case.dim
         l0 = case.resolution.l0

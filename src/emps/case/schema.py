@@ -22,7 +22,6 @@ from emps.physics.pairs import COLLISION_MODELS
 from emps.physics.pressure import PRESSURE_MODELS
 from emps.walls import WALL_MODELS
 
-
 Positive = Annotated[float, Field(gt=0)]
 NonNeg = Annotated[float, Field(ge=0)]
 
@@ -520,7 +519,7 @@ class Case(Section):
             if self.wall.model != "particles":
                 raise _KeyError(key, "moving walls are moving wall particles: they need wall.model = \"particles\"")
             if m.part.startswith("tank."):
-                raise _KeyError(f"{key}.part", f"the tank's faces do not move; make the moving part a box obstacle "
+                raise _KeyError(f"{key}.part", "the tank's faces do not move; make the moving part a box obstacle "
                                 "([[geometry.obstacles]] with a name) or a geometry.walls entry")
             if m.part not in movable:
                 raise _KeyError(f"{key}.part", f"unknown part {m.part!r}; the parts that can move: "

@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 def step_bytes(eng) -> dict:
     """Estimated least memory traffic of one step of the GPU engine ``eng`` (bytes, by pass)."""
     prm, D = eng.prm, eng.d

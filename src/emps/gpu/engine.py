@@ -24,8 +24,21 @@ import numpy as np
 from numba import cuda
 
 from emps.gpu import kernels as K
-from emps.gpu.kernels import (GPU_CLOCK, HALT_LEFT, HALT_REBUILD, HALT_STOP, HALT_UNSTABLE, LONGEST, N_COUNTS,
-                              POINT_COLLIDE, POINT_END, POINT_PREDICT, POINT_START, TPB, blocks)
+from emps.gpu.kernels import (
+    GPU_CLOCK,
+    HALT_LEFT,
+    HALT_REBUILD,
+    HALT_STOP,
+    HALT_UNSTABLE,
+    LONGEST,
+    N_COUNTS,
+    POINT_COLLIDE,
+    POINT_END,
+    POINT_PREDICT,
+    POINT_START,
+    TPB,
+    blocks,
+)
 from emps.physics.density import DENSITY_CONTINUITY, DENSITY_SUMMATION, SHIFT_FICKIAN
 from emps.physics.operators import GRAD_SUM
 from emps.physics.pairs import COLLISION_DYNAMIC

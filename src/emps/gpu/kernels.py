@@ -29,7 +29,7 @@ terms are all zero: its hooks are bound to its own term functions).
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from types import SimpleNamespace
 
 import numpy as np
@@ -41,9 +41,19 @@ from emps.particles import OUT
 from emps.physics.operators import minimum_row
 from emps.physics.pairs import smoothed_pressure
 from emps.stepper import passes
+from emps.stepper.control import (
+    LEFT_DOMAIN,
+    REBUILD,
+    STOP,
+    UNSTABLE,
+    after_collisions,
+    after_predict,
+    begin_step,
+    end_step,
+    rebuild_due,
+    too_far,
+)
 from emps.stepper.driver import move_collided
-from emps.stepper.control import (LEFT_DOMAIN, REBUILD, STOP, UNSTABLE, after_collisions, after_predict, begin_step,
-                                  end_step, rebuild_due, too_far)
 from emps.stepper.state import CLOCK
 from emps.walls import WALL_TERMS
 
@@ -80,6 +90,10 @@ def blocks(n: int) -> int:
 
 
 # -- the wall model's hooks (emps.walls.hooks) as device functions ------------------------------------
+#: the model's own term functions: bound per wall model in the device copies (``hooks``)
+_t_density = _t_laplacian = _t_gradient = _t_collision = _t_constrain = None
+
+
 def _wall_density(W, D, i, X, wf, wi, wp):
     return _t_density(D, i, X, wf, wi, wp)
 
@@ -142,7 +156,7 @@ def partial_max(sh, part, k, nb):
     return block_max(sh, v)
 
 
-@lru_cache(maxsize=None)
+@cache
 def build(D: int, W: int = 0) -> SimpleNamespace:
     """The kernels of dimension ``D`` and wall code ``W`` (compiled on first launch)."""
     hk = hooks(W)

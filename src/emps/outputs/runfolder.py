@@ -118,7 +118,7 @@ class FolderLock:
         except (OSError, ValueError, IndexError):
             return None
 
-    def acquire(self) -> "FolderLock":
+    def acquire(self) -> FolderLock:
         import os
 
         from emps.errors import CaseError

@@ -63,7 +63,7 @@ class LatticeConstants:
     inv_r_sum: float  #: sum of re/r over the lattice (l0 = 1), used by the higher-order Laplacian
 
     @classmethod
-    def compute(cls, radius: float, dim: int) -> "LatticeConstants":
+    def compute(cls, radius: float, dim: int) -> LatticeConstants:
         pts = lattice_offsets(radius, dim)
         r = np.sqrt((pts**2).sum(axis=1))
         w = weight_np(1.0 / r, radius)

@@ -11,12 +11,12 @@ and never returns a negative pressure.
 
 from __future__ import annotations
 
-import numpy as np
 from typing import NamedTuple
 
+import numpy as np
 from numba import njit
 
-PRESSURE_MODELS: dict[str, type["PressureModel"]] = {}
+PRESSURE_MODELS: dict[str, type[PressureModel]] = {}
 
 LINEAR, HYPERBOLIC = 0, 1
 

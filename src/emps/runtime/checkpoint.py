@@ -284,8 +284,9 @@ def restore(sim, ck: Checkpoint) -> LoopState:
     p.pressure[:] = a["pressure"]
     p.number_density[:] = a["number_density"]
     d = p.dim
+    positions = a["out_position"].reshape(-1, d)
     sim.out_log = [{"particle": int(i), "t": float(t), "step": int(s), "position": [float(v) for v in pos]}
-                   for i, t, s, pos in zip(a["out_particle"], a["out_t"], a["out_step"], a["out_position"].reshape(-1, d))]
+                   for i, t, s, pos in zip(a["out_particle"], a["out_t"], a["out_step"], positions)]
     nm = m["neighbours"]
     if not nm.get("engine"):
         raise CaseError(f"--resume: checkpoint {ck.path} was written by the reference step of an older emps, "

@@ -33,7 +33,7 @@ class StopRequest:
             raise KeyboardInterrupt
         self.signum = signum
 
-    def __enter__(self) -> "StopRequest":
+    def __enter__(self) -> StopRequest:
         if threading.current_thread() is threading.main_thread():
             for s in EXIT_CODES:
                 self._old[s] = signal.signal(s, self._handler)

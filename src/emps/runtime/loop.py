@@ -434,7 +434,8 @@ class RunLoop:
         """The run's animation from its VTU frames (``output.animation``, at least two frames; not
         after a failed output), timed as output; returns (its path or None, a note when it could
         not be made)."""
-        if status == "failed" or not getattr(self.sim.case.output, "animation", False) or self.pvd is None or len(self.pvd.entries) < 2:
+        if (status == "failed" or not getattr(self.sim.case.output, "animation", False) or self.pvd is None
+                or len(self.pvd.entries) < 2):
             return None, ""
         t0 = time.perf_counter()
         try:
@@ -458,7 +459,8 @@ class RunLoop:
             "steps": sim.steps, "t_end": sim.t, "wall_time_s": loop.loop_s, "compile_time_s": loop.compile_s,
             "output_time_s": loop.output_s, "checkpoint_time_s": loop.checkpoint_s,
             "particle_steps_per_s": n_part * sim.steps / loop.loop_s if loop.loop_s > 0 else 0.0,
-            "dt_min_s": loop.dt_min if sim.steps and math.isfinite(loop.dt_min) else None, "dt_max_s": loop.dt_max if sim.steps else None,
+            "dt_min_s": loop.dt_min if sim.steps and math.isfinite(loop.dt_min) else None,
+            "dt_max_s": loop.dt_max if sim.steps else None,
             "threads": numba.get_num_threads(), "emps_version": __version__, "numba_version": numba.__version__,
             "signal": self.stop.name,
             "checkpoint": str(files[-1].relative_to(out)) if files else None,

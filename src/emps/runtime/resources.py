@@ -73,7 +73,8 @@ def _wall_layers(case: Case) -> int:
         layers = None
     if layers is None:
         k = case.kernel
-        layers = case.wall.layers or max(1, math.ceil(max(k.radius_density, k.radius_gradient, k.radius_laplacian) - 1e-9) - 1)
+        largest = max(k.radius_density, k.radius_gradient, k.radius_laplacian)
+        layers = case.wall.layers or max(1, math.ceil(largest - 1e-9) - 1)
     return int(layers)
 
 

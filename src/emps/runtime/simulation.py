@@ -143,7 +143,8 @@ class Simulation:
                                  "position": [float(v) for v in p.x[i]]})
         if len(gone) and p.n_out > self.case.stability.max_out_fraction * p.n_fluid:
             raise RunUnstable(f"{p.n_out} of {p.n_fluid} fluid particles left the domain (limit "
-                              f"{self.case.stability.max_out_fraction:.0%}); last: {self._describe_particle(int(gone[-1]), 'left the domain')}")
+                              f"{self.case.stability.max_out_fraction:.0%}); last: "
+                              f"{self._describe_particle(int(gone[-1]), 'left the domain')}")
 
     def compile(self) -> float:
         """Compile (or load from cache) every kernel of this case on a throw-away copy; returns seconds.
@@ -217,7 +218,7 @@ class Simulation:
 
     # -- the run ----------------------------------------------------------------------------
     @classmethod
-    def from_checkpoint(cls, folder: str | Path, case=None, overrides=None, progress: bool = False) -> "Simulation":
+    def from_checkpoint(cls, folder: str | Path, case=None, overrides=None, progress: bool = False) -> Simulation:
         """A simulation that continues the run in ``folder`` from its newest checkpoint when run
         (in the same folder). ``case`` and ``overrides`` may change only the keys listed in
         ``checkpoint.RESUME_MAY_CHANGE`` (the end time, the checkpoint policy, the memory limit).

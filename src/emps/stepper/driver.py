@@ -23,8 +23,20 @@ from emps.physics.density import DENSITY_CONTINUITY, SHIFT_FICKIAN
 from emps.physics.operators import GRAD_SUM
 from emps.physics.pairs import COLLISION_DYNAMIC
 from emps.stepper import passes
-from emps.stepper.control import (LEFT_DOMAIN, PAUSE, REASONS, REBUILD, STOP, UNSTABLE, after_collisions,
-                                  after_predict, begin_step, end_step, rebuild_due, too_far)
+from emps.stepper.control import (
+    LEFT_DOMAIN,
+    PAUSE,
+    REASONS,
+    REBUILD,
+    STOP,
+    UNSTABLE,
+    after_collisions,
+    after_predict,
+    begin_step,
+    end_step,
+    rebuild_due,
+    too_far,
+)
 from emps.stepper.state import swapped
 from emps.walls.motion import copy_moving, mark_moving_built, place_moving
 

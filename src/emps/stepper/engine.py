@@ -18,7 +18,7 @@ are written in that order).
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numba
@@ -38,7 +38,7 @@ from emps.walls.motion import NO_MOTION, mark_moving_built, place_moving
 from emps.walls.multilayer import NO_WALL_PARAMS
 
 
-@lru_cache(maxsize=None)
+@cache
 def compiled(D: int, W: int):
     """The driver, the density of chosen rows and the re-sort for dimension ``D`` and wall model
     code ``W``: closures that pass them to the compiled code as constants (numba literals), so that

@@ -306,7 +306,8 @@ def _correct_loop(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, str
     dmax = 0.0
     out = 0
     for i in prange(n_act):
-        v, d, o = _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi, wp)
+        v, d, o = _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, prm, dt, wf, wi,
+                               wp)
         vmax = max(vmax, v)
         bad += 0 if v == v else 1
         dmax = max(dmax, d)

@@ -41,6 +41,8 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
+from emps.walls import WALL_TERMS
+
 
 class TermData(NamedTuple):
     """A wall model's data as the step carries it (``engine_data()``): the hooks' ``wf``, ``wi``,
@@ -56,8 +58,6 @@ class TermData(NamedTuple):
 def no_term_data(params) -> TermData:
     """The ``TermData`` of a wall model without terms (its hooks read nothing)."""
     return TermData(np.zeros((8, 8)), np.zeros((2, 32), np.int64), params)
-
-from emps.walls import WALL_TERMS
 
 
 def _terms(W):

@@ -45,11 +45,11 @@ from collections import namedtuple
 import numpy as np
 
 from emps.geometry.lattice import cells
+from emps.physics.operators import LAP_HIGHER, LAP_STANDARD
+from emps.walls.multilayer import layers_needed
 from emps.walls.one_layer import terms as T
 from emps.walls.one_layer.geometry import WallGeometry
-from emps.physics.operators import LAP_HIGHER, LAP_STANDARD
 from emps.walls.one_layer.tables import default_nodes_per_l0, orthant_table
-from emps.walls.multilayer import layers_needed
 
 #: entries of ``WallData.prm``
 (P_L0, P_LAPSCALE, P_RHO, P_REG, P_FLOOR, P_DMIN, P_REST, P_BAND, P_POLY) = range(9)

@@ -35,10 +35,9 @@ near-wall mask (``WI_W`` cells per row).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from numba import njit
-
-from typing import NamedTuple
 
 from emps.physics.kernel import weight
 from emps.physics.pairs import carried_sums
