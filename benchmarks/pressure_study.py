@@ -23,10 +23,10 @@ from pathlib import Path
 
 # the report's E-MPS is every case's own setting; the variants change the pressure-related keys only
 REPORT = {"density.model": "summation", "pressure.model": "hyperbolic", "surface.model": "number-density",
-          "collision.model": "fixed", "collision.distance": 0.5, "shifting.model": "none"}
+          "collision.model": "fixed", "shifting.model": "none"}
 CONTINUITY = {"density.model": "continuity", "pressure.model": "linear", "surface.model": "none",
               "density.diffusion": 1.0}
-DPC = {"collision.model": "dynamic", "collision.distance": 0.8}
+DPC = {"collision.model": "dynamic", "collision.range": 0.8}
 VARIANTS = {
     "report": REPORT,
     "+continuity": {**REPORT, **CONTINUITY},

@@ -37,16 +37,18 @@ from typing import NamedTuple
 import numpy as np
 
 from emps.particles import DUMMY, FLUID, OUT, WALL
-from emps.physics.density import DENSITY_MODELS, SHIFTING_MODELS, SURFACE_MODELS
+from emps.physics.density import DENSITY_MODELS
+from emps.physics.shifting import SHIFTING_MODELS
+from emps.physics.surface import SURFACE_MODELS
 from emps.physics.operators import GRADIENT_MODELS, LAPLACIAN_MODELS, laplacian_coefficient
-from emps.physics.pairs import COLLISION_MODELS
+from emps.physics.collision import COLLISION_MODELS
 
-_GRADIENT = {v: k for k, v in GRADIENT_MODELS.items()}
-_LAPLACIAN = {v: k for k, v in LAPLACIAN_MODELS.items()}
-_DENSITY = {v: k for k, v in DENSITY_MODELS.items()}
-_SURFACE = {v: k for k, v in SURFACE_MODELS.items()}
-_COLLISION = {v: k for k, v in COLLISION_MODELS.items()}
-_SHIFTING = {v: k for k, v in SHIFTING_MODELS.items()}
+_GRADIENT = {cls.code: name for name, cls in GRADIENT_MODELS.items()}
+_LAPLACIAN = {cls.code: name for name, cls in LAPLACIAN_MODELS.items()}
+_DENSITY = {cls.code: name for name, cls in DENSITY_MODELS.items()}
+_SURFACE = {cls.code: name for name, cls in SURFACE_MODELS.items()}
+_COLLISION = {cls.code: name for name, cls in COLLISION_MODELS.items()}
+_SHIFTING = {cls.code: name for name, cls in SHIFTING_MODELS.items()}
 
 
 # -- pairs ------------------------------------------------------------------------------------------
@@ -111,8 +113,8 @@ def laplacian(x: np.ndarray, u: np.ndarray, kind: np.ndarray, prm) -> np.ndarray
     fluid, wall, _ = _groups(kind)
     cols = np.r_[fluid, wall]
     re = prm.re_laplacian
-    model = _LAPLACIAN[prm.laplacian_model]
-    coef = laplacian_coefficient(LAPLACIAN_MODELS[model], prm.c_laplacian, d, prm.l0)
+    model = _LAPLACIAN[prm.laplacian.code]
+    coef = laplacian_coefficient(LAPLACIAN_MODELS[model].code, prm.c_laplacian, d, prm.l0)
     uc = u[cols]  # wall particles: their own velocity (0 at rest; moving walls, walls.motion)
     _, r2 = pairs(x, fluid, cols)
     r = np.sqrt(r2)
@@ -136,14 +138,14 @@ def collisions(x: np.ndarray, u: np.ndarray, kind: np.ndarray, prm):
     cols = np.r_[fluid, wall, dummy]
     uc = u[cols]  # (fixed particles: their own velocity, 0 at rest)
     dx, r2 = pairs(x, fluid, cols)
-    c2 = prm.collision_distance ** 2
+    c2 = prm.collision.params().collision_distance ** 2
     close = (r2 < c2) & (r2 > 0)
     r = np.sqrt(np.where(close, r2, 1.0))
     e = dx / r[:, :, None]
     vn = np.einsum("abk,abk->ab", u[fluid][:, None, :] - uc[None, :, :], e)
     hit = close & (vn > 0)
     share = np.where(np.arange(len(cols)) < len(fluid), 0.5, 1.0)
-    f = np.where(hit, (1.0 + prm.restitution) * share[None, :] * vn, 0.0)
+    f = np.where(hit, (1.0 + prm.collision.params().collision_restitution) * share[None, :] * vn, 0.0)
     du = np.zeros_like(x)
     du[fluid] = -np.einsum("ab,abk->ak", f, e)
     collided = np.zeros(len(x), bool)
@@ -166,7 +168,7 @@ def dynamic_collisions(x: np.ndarray, u: np.ndarray, p: np.ndarray, kind: np.nda
     cols = np.r_[fluid, wall]
     uc = u[cols]  # (fixed particles: their own velocity, 0 at rest)
     dx, r2 = pairs(x, fluid, cols)  # x_j - x_i = -x_ij
-    dc = prm.collision_distance
+    dc = prm.collision.params().collision_range
     near = (r2 < dc * dc) & (r2 > 0)
     r = np.sqrt(np.where(near, r2, 1.0))
     chi = np.sqrt(np.maximum(dc / r - 1.0, 0.0))
@@ -175,7 +177,7 @@ def dynamic_collisions(x: np.ndarray, u: np.ndarray, p: np.ndarray, kind: np.nda
     approach = near & (uij_xij < 0)
     k = np.where(r < 0.5 * dc, 1.0, chi)
     share = np.where(np.arange(len(cols)) < len(fluid), 0.5, 1.0)[None, :]
-    lam, lo = prm.dpc_background, prm.dpc_background_min
+    lam, lo = prm.collision.params().collision_background, prm.collision.params().collision_background_min
     hi = max(lam * p[fluid].max(), lo) if len(fluid) else lo
     pb = chi * np.minimum(np.maximum(lam * np.abs(p[fluid][:, None] + p[cols][None, :]), lo), hi)
     repel = near & ~approach & (pb > 0)
@@ -201,10 +203,10 @@ def density_rate(x: np.ndarray, u: np.ndarray, n: np.ndarray, kind: np.ndarray, 
     inv = np.where(w > 0, 1.0 / np.where(w > 0, r2, 1.0), 0.0)
     div = d / prm.c_density.n0 * np.einsum("ab,abk,abk->a", w * inv, uc[None, :, :] - u[fluid][:, None, :], dx)
     nf = len(fluid)
-    h = np.asarray(prm.hydrostatic_n[:d])
+    h = np.asarray(prm.number_density.hydrostatic_n[:d])
     dif = (w[:, :nf] * ((n[fluid][None, :] - n[fluid][:, None]) - dx[:, :nf] @ h)).sum(axis=1)
     rate = np.zeros(len(x))
-    rate[fluid] = -n[fluid] * div + prm.diffusion_coef * dif
+    rate[fluid] = -n[fluid] * div + prm.number_density.diffusion_coef * dif
     return rate
 
 
@@ -213,11 +215,11 @@ def free_surface(x: np.ndarray, n_star: np.ndarray, kind: np.ndarray, prm) -> np
     ``asymmetry``: also |sum_j (x_i - x_j)/r w| > alpha F_flat n0 over fluid, wall and dummy j
     within re_density; ``none``: no particle."""
     fluid = np.nonzero(kind == FLUID)[0]
-    model = _SURFACE[prm.surface_model]
+    model = _SURFACE[prm.surface.code]
     out = np.zeros(len(x), bool)
     if model == "none":
         return out
-    beta_n0 = prm.pressure_model.kernel_params().n_surface
+    beta_n0 = prm.pressure.params().pressure_n_surface
     low = n_star[fluid] < beta_n0
     if model == "asymmetry":
         cols = np.nonzero(kind != OUT)[0]
@@ -225,7 +227,7 @@ def free_surface(x: np.ndarray, n_star: np.ndarray, kind: np.ndarray, prm) -> np
         r = np.sqrt(r2)
         w = weight(r, prm.re_density)
         f = -np.einsum("ab,abk->ak", np.where(w > 0, w / np.where(w > 0, r, 1.0), 0.0), dx)
-        low &= (f ** 2).sum(axis=1) > prm.surface_f2
+        low &= (f ** 2).sum(axis=1) > prm.surface.f2
     out[fluid] = low
     return out
 
@@ -235,12 +237,12 @@ def fluid_pressure(x: np.ndarray, u: np.ndarray, n_state: np.ndarray, kind: np.n
     state ``n_state``); P = P(n) (the equation of state alone), 0 on the free surface."""
     fluid = kind == FLUID
     n_star = number_density(x, kind, prm.re_density)
-    if _DENSITY[prm.density_model] == "continuity":
+    if _DENSITY[prm.number_density.code] == "continuity":
         n = np.where(fluid, n_state + dt * density_rate(x, u, n_state, kind, prm), 0.0)
     else:
         n = n_star
     p = np.zeros(len(x))
-    p[fluid] = prm.pressure_model.state(n[fluid])
+    p[fluid] = prm.pressure.state(n[fluid])
     p[free_surface(x, n_star, kind, prm)] = 0.0
     return n, p
 
@@ -248,15 +250,15 @@ def fluid_pressure(x: np.ndarray, u: np.ndarray, n_state: np.ndarray, kind: np.n
 def shifts(x: np.ndarray, kind: np.ndarray, prm) -> np.ndarray:
     """The Fickian shift (``shifting.model = "fickian"``) of each fluid particle at x (m, ``[n, d]``):
     -A l0^2 2d/n0 sum_j (x_j - x_i) w / r^2 over fluid, wall and dummy j within re_density
-    (``prm.shift_coef`` is A l0^2 2d/n0), 0 where n* < beta n0 (the free surface)."""
+    (``prm.shifting.coef`` is A l0^2 2d/n0), 0 where n* < beta n0 (the free surface)."""
     fluid = np.nonzero(kind == FLUID)[0]
     cols = np.nonzero(kind != OUT)[0]
     dx, r2 = pairs(x, fluid, cols)
     w = weight(np.sqrt(r2), prm.re_density)
     k = np.where(w > 0, w / np.where(w > 0, r2, 1.0), 0.0)
     out = np.zeros_like(x)
-    out[fluid] = -prm.shift_coef * np.einsum("ab,abk->ak", k, dx)
-    surface = w.sum(axis=1) < prm.pressure_model.kernel_params().n_surface
+    out[fluid] = -prm.shifting.coef * np.einsum("ab,abk->ak", k, dx)
+    surface = w.sum(axis=1) < prm.pressure.params().pressure_n_surface
     out[fluid[surface]] = 0.0
     return out
 
@@ -297,7 +299,7 @@ def smooth(x: np.ndarray, p: np.ndarray, kind: np.ndarray, prm) -> np.ndarray:
     fluid, wall, _ = _groups(kind)
     carriers = np.r_[fluid, wall]
     avg, sw = carried_average(x, p, fluid, carriers, prm)
-    a = prm.smoothing
+    a = prm.pressure.smoothing
     out = p.copy()
     out[fluid] = np.where(sw > 0, (1.0 - a) * p[fluid] + a * avg, p[fluid])
     return out
@@ -328,7 +330,7 @@ def pressure_gradient(x: np.ndarray, p: np.ndarray, pmin: np.ndarray, kind: np.n
     d = x.shape[1]
     fluid, wall, _ = _groups(kind)
     cols = np.r_[fluid, wall]
-    model = _GRADIENT[prm.gradient_model]
+    model = _GRADIENT[prm.gradient.code]
     pi, pj = p[fluid][:, None], p[cols][None, :]
     if model == "sum":
         f = pi + pj
@@ -381,7 +383,7 @@ def step(x: np.ndarray, u: np.ndarray, kind: np.ndarray, prm, dt: float, n_state
     us = np.where(f, u + dt * (prm.viscosity * lap + prm.g), u)
     xs = np.where(f, x + dt * us, x)
     # 2. collisions at x*
-    if _COLLISION[prm.collision_model] == "dynamic":
+    if _COLLISION[prm.collision.code] == "dynamic":
         _, p_star = fluid_pressure(xs, us, n_state, kind, prm, dt)
         p_star[~fluid] = p_last[~fluid]
         du, collided = dynamic_collisions(xs, us, p_star, kind, prm, dt)
@@ -393,19 +395,19 @@ def step(x: np.ndarray, u: np.ndarray, kind: np.ndarray, prm, dt: float, n_state
     n, p = fluid_pressure(xs, us, n_state, kind, prm, dt)
     # 4. wall pressures, smoothing, P_min
     p = wall_pressure(xs, p, kind, prm)
-    if prm.smoothing > 0:
+    if prm.pressure.smoothing > 0:
         p = smooth(xs, p, kind, prm)
-    pmin = minimum_pressure(xs, p, kind, prm) if _GRADIENT[prm.gradient_model] != "sum" else np.zeros(len(x))
+    pmin = minimum_pressure(xs, p, kind, prm) if _GRADIENT[prm.gradient.code] != "sum" else np.zeros(len(x))
     # 5. corrector (eq 7 / 13)
     grad = pressure_gradient(xs, p, pmin, kind, prm)
     un = np.where(f, us - dt / prm.density * grad, us)
     xn = np.where(f, xs + dt * (un - us), xs)
     umax = float(np.sqrt((un[fluid] ** 2).sum(axis=1)).max()) if fluid.any() else 0.0
-    if _SHIFTING[prm.shifting_model] == "fickian":
+    if _SHIFTING[prm.shifting.code] == "fickian":
         dx = shifts(xn, kind, prm)
         xn = xn + dx
-        if _DENSITY[prm.density_model] == "continuity":
-            n = n + dx @ np.asarray(prm.hydrostatic_n[: x.shape[1]])
+        if _DENSITY[prm.number_density.code] == "continuity":
+            n = n + dx @ np.asarray(prm.number_density.hydrostatic_n[: x.shape[1]])
     return Step(xn, un, p, n, collided, xs, umax)
 
 
@@ -457,7 +459,7 @@ def check_lists_exact(sim):
     rows = np.r_[np.arange(n_act), np.arange(nf, nl)]
     inner = brute_force_pairs(x, r * (1 - LIST_BAND), rows, live)
     outer = brute_force_pairs(x, r * (1 + LIST_BAND), rows, live)
-    wall_wall = sim.params.gradient_model != 0
+    wall_wall = sim.params.gradient.code != 0
     checked = 0
     for i, lo, hi in zip(rows, inner, outer):
         segs = list_segments(eng, i)

@@ -108,14 +108,14 @@ def _brute(sim):
         for j in js:
             dx = x[j] - x[fl]  # x_j - x_i
             r = np.sqrt((dx**2).sum(axis=1))
-            m = prm.gradient_model
+            m = prm.gradient.code
             f = {0: P[fl] + P[j], 1: P[j] - pmin[fl], 2: (P[fl] + P[j]) - (pmin[fl] + pmin[j])}[m]
             sel = r < prm.re_gradient
             wg = weight_np(1.0 / r[sel], prm.re_gradient)
-            F += prm.l0**d * prm.gradient_coef * ((f[sel] * wg / r[sel] ** 2)[:, None] * dx[sel]).sum(axis=0)
+            F += prm.l0**d * prm.gradient.coef * ((f[sel] * wg / r[sel] ** 2)[:, None] * dx[sel]).sum(axis=0)
             sel = r < prm.re_laplacian
             wl = weight_np(1.0 / r[sel], prm.re_laplacian)
-            F += RHO * prm.l0**d * prm.viscosity * prm.laplacian_coef * (wl[:, None] * u[fl][sel]).sum(axis=0)
+            F += RHO * prm.l0**d * prm.viscosity * prm.laplacian.coef * (wl[:, None] * u[fl][sel]).sum(axis=0)
         out[name] = F
     return out
 

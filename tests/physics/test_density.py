@@ -10,9 +10,13 @@ import numpy as np
 import pytest
 from numba import njit
 
-from emps.physics.density import density_terms_row, flat_surface_asymmetry, hydrostatic_pressure
+from emps.physics.density import density_terms_row
+
+from emps.physics.hydrostatic import hydrostatic_pressure
+
+from emps.physics.surface import flat_surface_asymmetry
 from emps.physics.kernel import LatticeConstants
-from emps.physics.pairs import dynamic_collision_row
+from emps.physics.collision import dynamic_collision_row
 
 RADII = [(2, 3.5), (2, 2.1), (3, 2.1), (3, 3.5)]
 ROUNDING = 1e-11
@@ -171,12 +175,10 @@ def test_dynamic_collision_repulsion_by_the_background_pressure():
 def test_number_density_at_inverts_the_equation_of_state(model):
     """``number_density_at`` is the inverse of the law on P > 0 (to the bisection's 2^-80) and
     gives the law's zero for P = 0 (n0 linear, n_fs hyperbolic)."""
-    from types import SimpleNamespace
+    from emps.physics.pressure import PRESSURE_MODELS, make_pressure_model
 
-    from emps.physics.pressure import PRESSURE_MODELS
-
-    cfg = SimpleNamespace(surface_threshold=0.97, delta=0.3, zero_pressure_ratio=0.99, reference_pressure=None)
-    m = PRESSURE_MODELS[model](cfg, 25.0, 1000.0, 20.0)
+    cfg = PRESSURE_MODELS[model].Config(**({"delta": 0.3} if model == "hyperbolic" else {}))
+    m = make_pressure_model(cfg, 25.0, 1000.0, 20.0)
     p = np.array([1.0, 500.0, 4000.0, 20000.0])
     np.testing.assert_allclose(m.state(m.number_density_at(p)), p, rtol=1e-10)
     zero = m.number_density_at(np.zeros(1))[0]
@@ -188,8 +190,18 @@ def test_number_density_at_inverts_the_equation_of_state(model):
     ({"density.model": "integral"}, "density.model", "unknown density model"),
     ({"surface.model": "gradient"}, "surface.model", "unknown free-surface model"),
     ({"collision.model": "soft"}, "collision.model", "unknown collision model"),
-    ({"density.diffusion": -0.1}, "density.diffusion", "greater than or equal to 0"),
+    ({"density.model": "continuity", "density.diffusion": -0.1}, "density.diffusion", "greater than or equal to 0"),
     ({"collision.background": 2.0}, "collision.background", "less than or equal to 1"),
+    # a key of another model of the family
+    ({"density.diffusion": 0.5}, "density.diffusion", 'density.model = "summation" does not take diffusion'),
+    ({"collision.model": "fixed", "collision.background": 0.1}, "collision.background",
+     'collision.model = "fixed" does not take background'),
+    ({"collision.distance": 0.8}, "collision.distance", "collision.model = \"dynamic\" does not take distance.*"
+     "its range is key 'collision.range'"),
+    ({"pressure.model": "linear", "pressure.delta": 0.3}, "pressure.delta",
+     'pressure.model = "linear" does not take delta'),
+    ({"surface.asymmetry": 0.3}, "surface.asymmetry", 'surface.model = "number-density" does not take'),
+    ({"shifting.coefficient": 0.1}, "shifting.coefficient", 'shifting.model = "none" does not take coefficient'),
 ])
 def test_bad_model_keys_name_the_key(setting, key, what):
     """Each bad model key is refused with a CaseError (exit 2 on the command line) naming it."""

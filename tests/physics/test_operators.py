@@ -13,7 +13,8 @@ from numba import njit
 from emps.physics.kernel import LatticeConstants
 from emps.physics.operators import (GRADIENT_MODELS, LAPLACIAN_MODELS, density_row, gradient_row, laplacian_coefficient,
                                     laplacian_row, minimum_row)
-from emps.physics.pairs import carried_average, collision_row, smoothed_pressure
+from emps.physics.carried import carried_average, smoothed_pressure
+from emps.physics.collision import collision_row
 
 RADII = [(2, 3.5), (2, 2.1), (3, 2.1), (3, 3.5)]
 ROUNDING = 1e-11
@@ -125,19 +126,19 @@ def _grad(lat, p, radius, model, dim):
     """The pressure gradient as the engine scales it: d / n0 times gradient_row's sum."""
     pmin = _pmin_all(lat.X, p, lat.nbr, lat.off, radius)
     n0 = LatticeConstants.compute(radius, dim).n0
-    return dim / n0 * _gradient_all(lat.X, p, pmin, lat.nbr, lat.off, radius, GRADIENT_MODELS[model]).T
+    return dim / n0 * _gradient_all(lat.X, p, pmin, lat.nbr, lat.off, radius, GRADIENT_MODELS[model].code).T
 
 
 def _lap(lat, u, radius, model, dim, l0=1.0, bf=None):
     """The Laplacian as the engine scales it (``laplacian_coefficient``); ``bf`` the end of each
     row's fluid segment (default: every neighbour is fluid)."""
     c = LatticeConstants.compute(radius, dim)
-    coef = laplacian_coefficient(LAPLACIAN_MODELS[model], c, dim, l0)  # the coefficient the solver uses
+    coef = laplacian_coefficient(LAPLACIAN_MODELS[model].code, c, dim, l0)  # the coefficient the solver uses
     a, b = lat.off[:-1], lat.off[1:]
     rows = np.arange(lat.n)
     U = np.ascontiguousarray(u.T)
     return coef * _laplacian_rows(lat.X, U, lat.nbr, a, b if bf is None else bf, b, rows, radius * l0,
-                                  LAPLACIAN_MODELS[model]).T
+                                  LAPLACIAN_MODELS[model].code).T
 
 
 # -- tests ---------------------------------------------------------------------------------------
@@ -232,12 +233,12 @@ def test_laplacian_wall_segment_has_zero_velocity(make_lattice, dim, radius, mod
     bf = a + np.array([np.count_nonzero(~wall[s]) for s in lat.lists])
     assert bf[lat.c] < b[lat.c]  # the centre has wall neighbours
     cst = LatticeConstants.compute(radius, dim)
-    coef = laplacian_coefficient(LAPLACIAN_MODELS[model], cst, dim, 1.0)
+    coef = laplacian_coefficient(LAPLACIAN_MODELS[model].code, cst, dim, 1.0)
     U = np.ascontiguousarray(u.T)
     ctr = np.array([lat.c])
-    lap = coef * _laplacian_rows(lat.X, U, nbr, a, bf, b, ctr, radius, LAPLACIAN_MODELS[model])[:, 0]
+    lap = coef * _laplacian_rows(lat.X, U, nbr, a, bf, b, ctr, radius, LAPLACIAN_MODELS[model].code)[:, 0]
     np.testing.assert_allclose(lap, 2 * c, atol=ROUNDING * 100)
-    no_walls = coef * _laplacian_rows(lat.X, U, nbr, a, bf, bf, ctr, radius, LAPLACIAN_MODELS[model])[:, 0]
+    no_walls = coef * _laplacian_rows(lat.X, U, nbr, a, bf, bf, ctr, radius, LAPLACIAN_MODELS[model].code)[:, 0]
     assert np.abs(no_walls - 2 * c).max() > 0.1
 
 

@@ -3,14 +3,13 @@
 import numpy as np
 import pytest
 
-from emps.case.schema import PressureCfg
 from emps.physics.pressure import PRESSURE_MODELS, make_pressure_model
 
 N0, RHO, C = 25.892, 1000.0, 20.0
 
 
 def model(name, **kw):
-    return make_pressure_model(PressureCfg(model=name, **kw), N0, RHO, C)
+    return make_pressure_model(PRESSURE_MODELS[name].Config(**kw), N0, RHO, C)
 
 
 def test_linear_equation_of_state():
@@ -64,20 +63,20 @@ def test_default_reference_pressure_matches_sound_speed():
 
 
 @pytest.mark.parametrize("name", list(PRESSURE_MODELS))
-def test_kernel_params_is_the_named_tuple_the_compiled_law_reads(name):
-    """``kernel_params()`` is a ``PressureParams`` named tuple whose fields are the model's own
+def test_params_is_the_named_tuple_the_compiled_law_reads(name):
+    """``params()`` is a ``PressureParams`` named tuple whose fields are the model's own
     constants (rho c^2 or A, n0, beta n0, n_fs, n_inf), and the compiled ``pressure_of`` with it
     gives ``evaluate``'s values (both the same code: equal bit for bit)."""
     from emps.physics.pressure import PressureParams, pressure_of
 
     m = model(name, surface_threshold=0.97)
-    prm = m.kernel_params()
+    prm = m.params()
     assert isinstance(prm, PressureParams)
-    assert prm.n0 == N0 and prm.n_surface == pytest.approx(0.97 * N0, rel=1e-15)
+    assert prm.pressure_n0 == N0 and prm.pressure_n_surface == pytest.approx(0.97 * N0, rel=1e-15)
     if name == "linear":
-        assert (prm.pressure_scale, prm.n_fs, prm.n_inf) == (RHO * C**2, 0.0, 0.0)
+        assert (prm.pressure_scale, prm.pressure_n_fs, prm.pressure_n_inf) == (RHO * C**2, 0.0, 0.0)
     else:
-        assert (prm.pressure_scale, prm.n_fs, prm.n_inf) == (m.a, m.n_fs, m.n_inf)
+        assert (prm.pressure_scale, prm.pressure_n_fs, prm.pressure_n_inf) == (m.a, m.n_fs, m.n_inf)
     n = np.linspace(0.9, 1.2, 31) * N0
     assert [pressure_of(v, m.code, prm) for v in n] == m.evaluate(n).tolist()
     assert m.evaluate(np.array([1.1 * N0]))[0] > 0

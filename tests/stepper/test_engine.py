@@ -35,8 +35,7 @@ from emps.particles import FLUID, OUT
 from emps.stepper.driver import J_NMOVED, J_PHASE, S_DT
 
 # the report's collision (the built-in dam break ships the dynamic one; it has its own tests below)
-COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False, "collision.model": "fixed",
-          "collision.distance": 0.5}
+COARSE = {"resolution.l0": 0.024, "output.vtu": False, "output.snapshots": False, "collision.model": "fixed"}
 X_TOL = 1e-15  # m
 U_TOL = 1e-12  # of the largest speed
 P_TOL = 1e-11  # of the largest pressure
@@ -249,9 +248,9 @@ def test_three_dimensions_follow_the_oracle(smoothing):
 @pytest.mark.parametrize("overrides", [
     {"density.model": "continuity", "pressure.model": "linear", "surface.model": "none", "density.diffusion": 1.0},
     {"surface.model": "asymmetry"},
-    {"collision.model": "dynamic", "collision.distance": 0.8, "collision.background": 0.1},
+    {"collision.model": "dynamic", "collision.range": 0.8, "collision.background": 0.1},
     {"density.model": "continuity", "pressure.model": "hyperbolic", "collision.model": "dynamic",
-     "collision.distance": 0.8, "surface.model": "asymmetry", "collision.background_min": 50.0},
+     "collision.range": 0.8, "surface.model": "asymmetry", "collision.background_min": 50.0},
     {"shifting.model": "fickian", "shifting.coefficient": 0.05},
     {"shifting.model": "fickian", "density.model": "continuity", "pressure.model": "linear", "surface.model": "none"},
 ])
@@ -286,7 +285,7 @@ def test_the_enhanced_models_follow_the_oracle(overrides):
 
 @pytest.mark.parametrize("overrides", [
     {},
-    {"density.model": "continuity", "collision.model": "dynamic", "collision.distance": 0.8},
+    {"density.model": "continuity", "collision.model": "dynamic", "collision.range": 0.8},
 ])
 def test_wall_velocities_enter_as_the_oracle_says(overrides):
     """Wall particles of a moving part carry its velocity (``walls.motion``) into the viscous
@@ -326,7 +325,7 @@ def test_continuity_starts_hydrostatic_and_a_still_tank_stays_still():
     top = p.x[:nf, 1].max() + 0.5 * sim.l0
     rho_g = sim.params.density * float(np.linalg.norm(sim.params.g))
     np.testing.assert_allclose(p.pressure[:nf], rho_g * (top - p.x[:nf, 1]), rtol=1e-12)
-    np.testing.assert_allclose(sim.params.pressure_model.state(p.number_density[:nf]), p.pressure[:nf], rtol=1e-9)
+    np.testing.assert_allclose(sim.params.pressure.state(p.number_density[:nf]), p.pressure[:nf], rtol=1e-9)
     sim.advance_engine(math.inf, max_steps=200)
     assert sim.umax < 0.03
     over.update({"density.model": "summation", "surface.model": "number-density"})

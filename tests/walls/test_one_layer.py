@@ -265,7 +265,7 @@ def test_wall_laplacian_and_gradient_equal_multilayer(dim, rn, rg, rl, lap_model
     # below the free surface the one-layer gradient d/n0 (pairs + removed layers) is the exact one
     deep = np.nonzero(x[:nf, -1] < x[:nf, -1].max() - prm.re_gradient)[0]
     pair_grad, pair_lap = _particle_sums(x, P, u, deep, prm.re_gradient, prm.re_laplacian, ho)
-    full = prm.gradient_coef * (pair_grad + grad_t[deep])
+    full = prm.gradient.coef * (pair_grad + grad_t[deep])
     assert np.abs(full[:, -1] + 9800).max() < 1e-9 * 9800 and len(deep) > 20
     assert np.abs(full[:, :-1]).max() < 1e-9 * 9800
     # the Laplacian of the same field with the wall at rest: the multi-layer wall's own pair sum

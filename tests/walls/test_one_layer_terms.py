@@ -175,7 +175,7 @@ def test_impermeability_by_its_definition():
     farther, is left alone. With ``record``, the activations and the closest approach before the
     correction go to the particle's slot (its original index), not its column."""
     sim = Simulation(load_case("dambreak", COARSE))
-    l0, e = sim.l0, sim.params.restitution
+    l0, e = sim.l0, sim.params.collision.cfg.restitution
     L = sim.wall.geometry_size[0]
     dmin = sim.wall.min_distance
     assert 0 < dmin < 0.5 * l0 and 0 < e < 1

@@ -42,7 +42,8 @@ from emps.neighbours.celllists import bin_static
 from emps.particles import FLUID
 from emps.physics.kernel import in_support, weight
 from emps.physics.operators import GRAD_CMPS, GRAD_SUM, gradient_pair, laplacian_weight, minimum_row
-from emps.physics.pairs import carried_average, offset
+from emps.physics.carried import carried_average
+from emps.physics.pairs import offset
 
 
 class ForceSet:
@@ -65,8 +66,8 @@ class ForceSet:
         self.columns = [f"{n}.{c}" for n in self.parts for c in comps]
         p = params
         self.d, self.nf = d, n_fluid
-        self.consts = (float(p.re_gradient), float(p.re_laplacian), int(p.gradient_model), int(p.laplacian_model),
-                       float(p.gradient_coef), float(p.laplacian_coef), float(p.l0) ** d, float(p.viscosity),
+        self.consts = (float(p.re_gradient), float(p.re_laplacian), int(p.gradient.code), int(p.laplacian.code),
+                       float(p.gradient.coef), float(p.laplacian.coef), float(p.l0) ** d, float(p.viscosity),
                        float(p.density), np.asarray(p.gravity, dtype=np.float64), float(p.floor))
 
     def sample(self, particles, before_first_step: bool) -> list[float]:

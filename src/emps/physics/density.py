@@ -1,6 +1,5 @@
-"""How a particle's number density is known, and which particles are on the free surface.
+"""Number-density models (case section ``[density]``): how a particle's number density is known.
 
-**Density models** (case key ``density.model``):
 
 - ``summation`` (the report's E-MPS): n*_i = sum_j w(r_ij) at x* (eq 5), recomputed every step;
 - ``continuity``: n_i is a state variable that evolves by the continuity equation written with
@@ -20,58 +19,79 @@
   predictor), the same state at which the summation model samples n*: n^{k+1} = n^k + dt dn/dt.
   The pressure is the pressure model's P(n^{k+1}) (``emps.physics.pressure``).
 
-**Particle shifting** (``shifting.model``): ``none``, or ``fickian`` (Lind et al. 2012, in MPS
-form): after the corrector each fluid particle with n*_i >= beta n0 moves by
-dx_i = -A l0^2 grad C_i, grad C_i = 2d/n0 sum_j (x_j - x_i) w / r^2 (the ``sum`` gradient of a
-uniform concentration: zero in a full, symmetric neighbourhood, pointing to the crowded side
-otherwise), A = ``shifting.coefficient``; particles at the free surface (n* < beta n0) are not
-shifted (their one-sided neighbourhood is not disorder). With the continuity density the shifted
-particle's n follows the hydrostatic gradient, n += (n0 rho g / K) . dx.
-
-**Free-surface models** (``surface.model``): a free-surface particle gets P = 0.
-
-- ``number-density`` (the report's): n*_i < beta n0 (``pressure.surface_threshold``);
-- ``asymmetry``: n*_i < beta n0 *and* the neighbourhood is one-sided: |F_i| > alpha F_flat with
-  the auxiliary vector F_i = (1/n0) sum_j (x_i - x_j)/r_ij w(r_ij) (Khayyer, Gotoh & Shao 2009;
-  zero for a full neighbourhood) and F_flat its value in the top row of a flat lattice surface
-  (``flat_surface_asymmetry``); ``alpha`` is ``surface.asymmetry``. A particle in a thin sheet
-  pressed on a wall has a low n* but the wall's particles fill its other side, so it is not
-  flagged (with the summation density this changes nothing: both laws are 0 below beta n0
-  anyway; docs/method.md);
-- ``none``: no particle is forced to P = 0 (with ``continuity`` the density of a free surface
-  stays near n0 and its pressure near 0 by itself).
-
-n* in both tests is the summation over fluid, wall and dummy particles, computed in the same
-pass (with the one-layer wall, F sees its one layer of particles only). Notation: ``emps.physics``.
+A model is a class (``emps.physics.model``): its section ``Config``, its constants in
+``NumberDensityParams`` (``prm.density_diffusion_coef``, ...), its registry entry ``@DENSITY_MODELS.register``;
+its sums are ``density_terms_row`` (continuity) or ``operators.density_row`` (summation), its
+branch is in the ``density`` pass. The continuity model's initial state is
+``hydrostatic.hydrostatic_pressure`` turned into n by the pressure model. Notation: ``emps.physics``.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from numba import njit
+from typing import Annotated, Literal, NamedTuple
 
-from emps.physics.kernel import in_support, lattice_offsets, weight_np
+from numba import njit
+from pydantic import Field
+
+from emps.physics.kernel import in_support
+from emps.physics.model import Family, Model, Section
 from emps.physics.pairs import masked_pair
 
-SHIFTING_MODELS = {"none": 0, "fickian": 1}
-SHIFT_NONE, SHIFT_FICKIAN = 0, 1
-DENSITY_MODELS = {"summation": 0, "continuity": 1}
+DENSITY_MODELS = Family("density", default="summation")
 DENSITY_SUMMATION, DENSITY_CONTINUITY = 0, 1
-SURFACE_MODELS = {"number-density": 0, "asymmetry": 1, "none": 2}
-SURFACE_DENSITY, SURFACE_ASYMMETRY, SURFACE_NONE = 0, 1, 2
 
 KW = dict(cache=True, fastmath={"reassoc", "nsz", "contract"}, error_model="numpy")
 
 
-def flat_surface_asymmetry(radius: float, dim: int) -> float:
-    """|F| of a particle in the top row of a flat, perfect lattice (dimensionless): the
-    neighbours are the lattice points at or below its row, ``F = (1/n0) sum (x_i - x_j)/r w``."""
-    pts = lattice_offsets(radius, dim)
-    r = np.sqrt((pts**2).sum(axis=1))
-    w = weight_np(1.0 / r, radius)
-    n0 = float(w.sum())
-    below = pts[:, -1] <= 0
-    return float(np.abs((-pts[below, -1] / r[below] * w[below]).sum()) / n0)
+class NumberDensityParams(NamedTuple):
+    """The constants of a density model in the step, by the names the step's ``StepParams`` has
+    them under (``prm.density_diffusion_coef``; 0 for ``summation``)."""
+
+    density_model: int = -1  #: the model's ``code``
+    density_divergence_coef: float = 0.0  #: d / n0 of the divergence
+    density_diffusion_coef: float = 0.0  #: 1/s, delta l0 c 2d / (n0 lambda0 l0^2) of the density diffusion
+    density_hn0: float = 0.0  #: 1/m, n0 rho g / K by component: the hydrostatic gradient of n
+    density_hn1: float = 0.0
+    density_hn2: float = 0.0
+
+
+@DENSITY_MODELS.register
+class SummationDensity(Model):
+    """n*_i = sum_j w(r_ij) at x* (eq 5), every step."""
+
+    name = "summation"
+    code = DENSITY_SUMMATION
+
+    class Config(Section):
+        model: Literal["summation"] = "summation"
+
+    def params(self):
+        return NumberDensityParams(density_model=self.code)
+
+
+@DENSITY_MODELS.register
+class ContinuityDensity(Model):
+    """n by the continuity equation with density diffusion (the module's docstring)."""
+
+    name = "continuity"
+    code = DENSITY_CONTINUITY
+
+    class Config(Section):
+        model: Literal["continuity"] = "continuity"
+        diffusion: Annotated[float, Field(ge=0, le=1)] = 0.1  #: delta of the diffusion term
+
+    def __init__(self, cfg, ctx):
+        super().__init__(cfg, ctx)
+        d, l0, c_n = ctx.dim, ctx.l0, ctx.c_density
+        self.divergence_coef = d / c_n.n0
+        self.diffusion_coef = cfg.diffusion * l0 * ctx.sound_speed * 2 * d / (c_n.n0 * c_n.lambda0 * l0 * l0)
+        self.hydrostatic_n = tuple(c_n.n0 * ctx.rho * gk / ctx.bulk_modulus for gk in ctx.gravity)
+
+    def params(self):
+        h = self.hydrostatic_n
+        return NumberDensityParams(density_model=self.code, density_divergence_coef=float(self.divergence_coef),
+                                   density_diffusion_coef=float(self.diffusion_coef), density_hn0=float(h[0]),
+                                   density_hn1=float(h[1]), density_hn2=float(h[2]))
 
 
 @njit(inline="always", **KW)
@@ -110,63 +130,3 @@ def density_terms_row(D, i, X, U, N, nbr, a, b_fluid, b, re, re2, c2, h0, h1, h2
                 hd += h2 * d2
             dif += w * ((N[j] - ni) - hd)
     return s, close, f0 * f0 + f1 * f1 + f2 * f2, div, dif
-
-
-@njit(inline="always", **KW)
-def offset_sums(D, i, X, nbr, a, b, re, re2, power):
-    """(n*_i = sum w, and sum_j (x_j - x_i) w / r^power by component) over ``nbr[a:b]`` within
-    ``re``, power 1 or 2: with power 1 minus the auxiliary sum of the ``asymmetry`` test (for a
-    particle whose n* is already known to be low: its squared length is ``density_terms_row``'s
-    third value), with power 2 the unscaled concentration gradient (1/m) of the Fickian shift,
-    -A l0^2 (2d/n0) times it (``shift`` pass)."""
-    x0, x1 = X[0, i], X[1, i]
-    x2 = X[2, i] if D > 2 else 0.0
-    s = 0.0
-    g0 = g1 = g2 = 0.0
-    for q in range(a, b):
-        d0, d1, d2, r2, inv_r, w = masked_pair(D, X, nbr[q], x0, x1, x2, re, re2)
-        s += w
-        k = w * inv_r
-        if power == 2:
-            k *= inv_r
-        g0 += k * d0
-        g1 += k * d1
-        if D > 2:
-            g2 += k * d2
-    return s, g0, g1, g2
-
-
-@njit(inline="always", cache=True)
-def on_surface(model, n_star, f2, prm):
-    """Is a particle of summation number density ``n_star`` and squared auxiliary sum ``f2``
-    (``density_terms_row``, not yet divided by n0^2) on the free surface? ``prm`` holds
-    ``n_surface`` (beta n0) and ``surface_f2`` ((alpha F_flat n0)^2)."""
-    if model == SURFACE_NONE:
-        return False
-    if n_star >= prm.n_surface:
-        return False
-    if model == SURFACE_DENSITY:
-        return True
-    return f2 > prm.surface_f2
-
-
-def hydrostatic_pressure(x: np.ndarray, g: np.ndarray, rho: float, l0: float) -> np.ndarray:
-    """The hydrostatic pressure (Pa) of each fluid particle ``x`` ``[m, d]`` at rest: rho |g|
-    times its depth below the top of its own lattice column (the highest fluid particle of the
-    same column plus l0/2), the vertical being the axis of gravity's largest component. Columns
-    are the lattice columns of the initial fluid (a fluid on a lattice of spacing l0); with no
-    gravity, 0."""
-    g = np.asarray(g, dtype=np.float64)
-    gmag = float(np.sqrt((g**2).sum()))
-    if gmag == 0.0 or len(x) == 0:
-        return np.zeros(len(x))
-    v = int(np.argmax(np.abs(g)))
-    up = -np.sign(g[v])
-    height = up * x[:, v]
-    others = [k for k in range(x.shape[1]) if k != v]
-    key = np.round(x[:, others] / l0).astype(np.int64)
-    _, col = np.unique(key, axis=0, return_inverse=True)
-    col = col.reshape(-1)
-    top = np.full(col.max() + 1, -np.inf)
-    np.maximum.at(top, col, height)
-    return rho * gmag * (top[col] + 0.5 * l0 - height)

@@ -11,28 +11,125 @@ nothing. The sums are *unscaled*: the caller multiplies by the model's coefficie
 (``laplacian_coefficient``, ``d / n0`` for the gradient), so that a wall model's terms can be
 added to the sum first (``emps.walls``).
 
-Models are registries of name -> code; the row functions branch on the code, which is a constant
-of the run (the branch is hoisted out of the loops). Adding a model is one branch in its row
-function (and its pair factor) plus one line in the registry; the tests run over the registries.
+The gradient and Laplacian models are classes (``emps.physics.model``) in the registries
+``GRADIENT_MODELS`` and ``LAPLACIAN_MODELS``, each with its case section ``Config`` and its
+constants (``GradientParams``, ``LaplacianParams``: ``prm.gradient_coef``, ``prm.laplacian_coef``); the row
+functions branch on the model's code, a constant of the run (the branch is hoisted out of the
+loops). Adding a model is its class and its branch in the pair factor (``gradient_pair``) or
+weight (``laplacian_weight``, ``laplacian_coefficient``), all here; the tests run over the
+registries.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Literal, NamedTuple
 
 from numba import njit
 
 from emps.physics.kernel import in_support, weight
+from emps.physics.model import Family, Model, Section
 from emps.physics.pairs import offset
 
 #: gradient models (case key ``gradient.model``): eq 7, the classic ``min`` form, CMPS (eq 13)
-GRADIENT_MODELS = {"sum": 0, "min": 1, "cmps": 2}
+GRADIENT_MODELS = Family("gradient", default="sum")
 GRAD_SUM, GRAD_MIN, GRAD_CMPS = 0, 1, 2
 #: Laplacian models (case key ``laplacian.model``): eq 8, the higher-order model (eq 14-17)
-LAPLACIAN_MODELS = {"standard": 0, "higher-order": 1}
+LAPLACIAN_MODELS = Family("Laplacian", default="standard")
 LAP_STANDARD, LAP_HIGHER = 0, 1
 
 KW = dict(cache=True, fastmath={"reassoc", "nsz", "contract"}, error_model="numpy")
+
+
+class GradientParams(NamedTuple):
+    """The constants of a gradient model in the step (``prm.gradient_coef``)."""
+
+    gradient_model: int = -1  #: the model's ``code``
+    gradient_coef: float = 0.0  #: d / n0 (eq 7, n0 of the gradient's radius)
+
+
+class LaplacianParams(NamedTuple):
+    """The constants of a Laplacian model in the step (``prm.laplacian_coef``)."""
+
+    laplacian_model: int = -1  #: the model's ``code``
+    laplacian_coef: float = 0.0  #: the factor of the sum (eq 8 / 17, ``laplacian_coefficient``)
+
+
+class GradientModel(Model):
+    #: does the model read the neighbourhood minimum of P (so wall rows list wall neighbours)?
+    uses_minimum = True
+
+    def __init__(self, cfg, ctx):
+        super().__init__(cfg, ctx)
+        self.coef = ctx.dim / ctx.c_gradient.n0
+
+    def params(self):
+        return GradientParams(gradient_model=self.code, gradient_coef=float(self.coef))
+
+
+@GRADIENT_MODELS.register
+class SumGradient(GradientModel):
+    """Eq 7: (P_i + P_j)."""
+
+    name = "sum"
+    code = GRAD_SUM
+    uses_minimum = False
+
+    class Config(Section):
+        model: Literal["sum"] = "sum"
+
+
+@GRADIENT_MODELS.register
+class MinGradient(GradientModel):
+    """The classic form: (P_j - P_min,i)."""
+
+    name = "min"
+    code = GRAD_MIN
+
+    class Config(Section):
+        model: Literal["min"] = "min"
+
+
+@GRADIENT_MODELS.register
+class CmpsGradient(GradientModel):
+    """CMPS, eq 13: (P_i + P_j) - (P_min,i + P_min,j)."""
+
+    name = "cmps"
+    code = GRAD_CMPS
+
+    class Config(Section):
+        model: Literal["cmps"] = "cmps"
+
+
+class LaplacianModel(Model):
+    def __init__(self, cfg, ctx):
+        super().__init__(cfg, ctx)
+        self.coef = laplacian_coefficient(self.code, ctx.c_laplacian, ctx.dim, ctx.l0)
+
+    def params(self):
+        return LaplacianParams(laplacian_model=self.code, laplacian_coef=float(self.coef))
+
+
+@LAPLACIAN_MODELS.register
+class StandardLaplacian(LaplacianModel):
+    """Eq 8: 2d / (n0 lambda0) sum w (phi_j - phi_i)."""
+
+    name = "standard"
+    code = LAP_STANDARD
+
+    class Config(Section):
+        model: Literal["standard"] = "standard"
+
+
+@LAPLACIAN_MODELS.register
+class HigherOrderLaplacian(LaplacianModel):
+    """The higher-order model (eq 14-17)."""
+
+    name = "higher-order"
+    code = LAP_HIGHER
+
+    class Config(Section):
+        model: Literal["higher-order"] = "higher-order"
 
 
 def laplacian_coefficient(model: int, constants, d: int, l0: float) -> float:

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from emps import __version__
-from emps.case.schema import Case, CaseError, load_case, resolved
+from emps.case.schema import Case, CaseError, load_case, resolved, upgrade_resolved
 from emps.outputs.files import _fsync_dir
 from emps.stepper.driver import J_SINCE
 
@@ -264,6 +264,7 @@ def resume_case_of(params: dict, case=None, overrides=None) -> Case:
     """``resume_case`` for the resolved case ``params`` of a run (its checkpoint's or summary's).
     ``params`` are read with this version's schema, so that keys added since the run was started
     take their defaults (which do not change a run) instead of counting as changed."""
+    params = upgrade_resolved(params)  # (a case of an older version: renamed keys, other models' keys)
     old = load_case(params)
     new = load_case(case if case is not None else params, overrides)
     a, b = _flat(resolved(old)), _flat(resolved(new))

@@ -477,7 +477,7 @@ class RunLoop:
                 "l0_m": prm.l0, "sound_speed_m_s": prm.sound_speed,
                 "n0_density": prm.c_density.n0, "n0_gradient": prm.c_gradient.n0, "n0_laplacian": prm.c_laplacian.n0,
                 "lambda0_m2": prm.c_laplacian.lambda0 * prm.l0**2,
-                "pressure": prm.pressure_model.describe(), "wall": sim.wall.describe(),
+                "pressure": prm.pressure.describe(), "wall": sim.wall.describe(),
                 "moving_walls": sim.moving.describe(),
                 "neighbour_builds": sim.list_builds[0], "neighbour_early_builds": sim.list_builds[1],
                 "max_velocity_bound_m_s": prm.max_velocity,

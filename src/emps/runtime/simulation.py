@@ -18,7 +18,8 @@ from emps.case.params import RunParameters
 from emps.case.schema import Case, CaseError
 from emps.outputs.forces import ForceSet
 from emps.outputs.probes import ProbeSet
-from emps.physics.density import DENSITY_CONTINUITY, hydrostatic_pressure
+from emps.physics.density import DENSITY_CONTINUITY
+from emps.physics.hydrostatic import hydrostatic_pressure
 from emps.particles import FLUID, Particles
 from emps.stepper.driver import J_CLAMPED, J_NACT, J_STEPS, LEFT_DOMAIN, S_DTMIN, S_T, S_UMAX, UNSTABLE
 from emps.stepper.engine import Engine
@@ -55,7 +56,7 @@ class Simulation:
             self.engine = make_engine(self.particles, self.params, self.wall)
         else:
             self.engine = Engine(self.particles, self.params, self.wall, moving=self.moving)
-        if self.params.density_model == DENSITY_CONTINUITY:
+        if self.params.number_density.code == DENSITY_CONTINUITY:
             self._hydrostatic_start()
 
     @property
@@ -316,13 +317,13 @@ class Simulation:
         p, prm = self.particles, self.params
         nf = p.n_fluid
         ph = hydrostatic_pressure(p.x[:nf], prm.g, prm.density, prm.l0)
-        p.number_density[:nf] = prm.pressure_model.number_density_at(ph)
+        p.number_density[:nf] = prm.pressure.number_density_at(ph)
         p.pressure[:nf] = ph
 
     def _initial_density(self) -> np.ndarray:
         """The fluid's number density at the start: the summation (eq 5), or the continuity
         model's state as set up."""
-        if self.params.density_model == DENSITY_CONTINUITY:
+        if self.params.number_density.code == DENSITY_CONTINUITY:
             return self.particles.number_density[: self.particles.n_fluid].copy()
         return self.engine.number_density()
 

@@ -51,14 +51,11 @@ from emps.physics.operators import LAP_HIGHER, LAP_STANDARD
 from emps.walls.one_layer.lattice import default_nodes_per_l0, orthant_table
 from emps.walls.particles import layers_needed
 
-#: entries of ``WallData.prm``
-(P_L0, P_LAPSCALE, P_RHO, P_REG, P_FLOOR, P_DMIN, P_REST, P_BAND, P_POLY) = range(9)
-N_PRM = 9
-
-WallData = namedtuple("WallData", ["boxes", "dens_only", "table", "tab", "planes", "edges", "counts", "prm",
+WallData = namedtuple("WallData", ["boxes", "dens_only", "table", "tab", "planes", "edges", "counts", "wp",
                                    "poly_exp", "poly_coef"])
 WallData.__doc__ = """The one-layer wall's geometry and tables in plain arrays, before they are packed
-into the terms' ``(wf, wi)`` (``OneLayerWall.engine_data``)."""
+into the terms' ``(wf, wi)``, and its constants ``wp`` (``OneLayerParams``; the tables' reach and
+the near-wall mask are filled in by ``OneLayerWall.pack``)."""
 
 
 # -- the model ---------------------------------------------------------------------------------------
@@ -89,7 +86,7 @@ class OneLayerWall:
         self.nodes_per_l0 = case.wall.table_resolution or default_nodes_per_l0(self.dim)
         self.density_function = case.wall.density_function
         self.min_distance = (case.wall.min_distance if case.wall.min_distance is not None
-                             else 0.5 * case.collision.distance) * self.l0
+                             else 0.5 * case.collision.contact_distance) * self.l0
         self.polynomial = None
         self.wall_min = np.zeros(0)  #: m, closest approach per fluid particle (views into the terms' data)
         self.contacts = np.zeros(0, np.int64)  #: impermeability activations per fluid particle
@@ -111,11 +108,8 @@ class OneLayerWall:
         table, tab = self.table()
         boxes, dens_only = self.geometry.box_arrays()
         planes, edges, counts = self.geometry.element_arrays()
-        prm = np.zeros(N_PRM)
-        prm[P_L0] = self.l0
-        prm[P_BAND] = self.case.kernel.radius_density - 1.5
         return {"table": table, "tab": tab, "boxes": boxes, "dens_only": dens_only, "planes": planes,
-                "edges": edges, "counts": counts, "prm": prm}
+                "edges": edges, "counts": counts}
 
     def wall_data(self, params, exact: bool = False) -> WallData:
         """Geometry, tables and constants of the terms for a run with ``RunParameters`` ``params``
@@ -123,14 +117,15 @@ class OneLayerWall:
         ``params`` None: only the removed layers' sums are wanted, the run's constants stay 0)."""
         case, l0, d = self.case, self.l0, self.dim
         t = self._table_terms()
-        prm = t["prm"]
-        prm[P_LAPSCALE] = 1.0 if case.laplacian.model == "standard" else 1.0 / l0**2
-        prm[P_DMIN] = self.min_distance
-        if params is not None:
-            prm[P_RHO] = params.density
-            prm[P_REG] = params.re_gradient
-            prm[P_FLOOR] = params.floor
-            prm[P_REST] = params.restitution
+        g = [float(v) for v in case.fluid.gravity] + [0.0] * (3 - d)
+        wp = T.OneLayerParams(
+            l0=float(l0), inv_l0=float(1.0 / l0), lap_scale=float(1.0 if case.laplacian.model == "standard" else 1.0 / l0**2),
+            density=float(params.density) if params is not None else 0.0,
+            re_gradient=float(params.re_gradient) if params is not None else 0.0,
+            floor=float(params.floor) if params is not None else 0.0, min_distance=float(self.min_distance),
+            restitution=float(params.collision.params().collision_restitution) if params is not None else 0.0,
+            band=float(case.kernel.radius_density - 1.5), polynomial=0.0, g0=g[0], g1=g[1], g2=g[2], reach=0.0,
+            mask_lo0=0.0, mask_lo1=0.0, mask_lo2=0.0, mask_inv=0.0)
         poly_exp = np.zeros((0, 3), np.int64)
         poly_coef = np.zeros((3, 20))
         if self.density_function == "polynomial" and not exact:
@@ -139,8 +134,8 @@ class OneLayerWall:
             self.polynomial = polynomial_for(self)
             poly_exp = exponent_table(d)
             poly_coef = self.polynomial.coef_array(d)
-            prm[P_POLY] = 1.0
-        return WallData(t["boxes"], t["dens_only"], t["table"], t["tab"], t["planes"], t["edges"], t["counts"], prm,
+            wp = wp._replace(polynomial=1.0)
+        return WallData(t["boxes"], t["dens_only"], t["table"], t["tab"], t["planes"], t["edges"], t["counts"], wp,
                         poly_exp, poly_coef)
 
     # -- the terms (walls/one_layer/terms.py) ---------------------------------------------------------
@@ -174,8 +169,6 @@ class OneLayerWall:
         wf[r_plane:r_plane + ne, : d + 1] = t.planes
         wf[r_edge:r_edge + ne * m, : d + 1] = t.edges.reshape(ne * m, d + 1)
         wf[r_tab, : len(t.tab)] = t.tab
-        prm = t.prm
-        g = [float(v) for v in self.case.fluid.gravity] + [0.0] * (3 - d)
         reach = t.tab[4] * self.l0  # lattice.TAB_REMAX
         for k, v in enumerate(t.poly_coef.reshape(-1)[:60]):  # [3, 20] row by row
             wf[r_poly + k // T.PER_ROW, k % T.PER_ROW] = v
@@ -199,13 +192,8 @@ class OneLayerWall:
         h[T.H_RMASK] = r_mask
         h[T.H_MD0:T.H_MD0 + d] = mask.shape
         h[T.H_MD0 + d:T.H_MD2 + 1] = 1
-        wp = T.OneLayerParams(
-            l0=float(prm[P_L0]), inv_l0=float(1.0 / prm[P_L0]), lap_scale=float(prm[P_LAPSCALE]),
-            density=float(prm[P_RHO]), re_gradient=float(prm[P_REG]), floor=float(prm[P_FLOOR]),
-            min_distance=float(prm[P_DMIN]), restitution=float(prm[P_REST]), band=float(prm[P_BAND]),
-            polynomial=float(prm[P_POLY]), g0=g[0], g1=g[1], g2=g[2], reach=float(reach),
-            mask_lo0=float(m_lo[0]), mask_lo1=float(m_lo[1]), mask_lo2=float(m_lo[2] if d > 2 else 0.0),
-            mask_inv=float(1.0 / m_h))
+        wp = t.wp._replace(reach=float(reach), mask_lo0=float(m_lo[0]), mask_lo1=float(m_lo[1]),
+                           mask_lo2=float(m_lo[2] if d > 2 else 0.0), mask_inv=float(1.0 / m_h))
         return wf, wi, wp, wf[r_wmin:r_end].reshape(-1)[:nf], contacts
 
     def _near_wall_mask(self, t, reach):

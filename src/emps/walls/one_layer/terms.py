@@ -41,7 +41,7 @@ from numba import njit
 from typing import NamedTuple
 
 from emps.physics.kernel import weight
-from emps.physics.pairs import carried_sums
+from emps.physics.carried import carried_sums
 
 
 class OneLayerParams(NamedTuple):
