@@ -344,3 +344,30 @@ def test_a_checkpoint_of_an_older_emps_without_the_newer_keys_resumes(reference,
     r = emps.resume(run, overrides={"time.end": 0.12})
     assert r.status == "completed" and r.summary["resumed_at_steps"] == [reference.summary["steps"]]
     assert r.summary["t_end"] == pytest.approx(0.12)
+
+
+def test_a_checkpoint_of_an_older_emps_with_every_models_keys_resumes(reference, tmp_path):
+    """Older versions stored every model's keys in the resolved case, and the dynamic collision's
+    range as ``collision.distance``: such a checkpoint resumes (the range under its new name, the
+    keys its models did not read left out), and its run is the same."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(reference.out, run)
+    for f in checkpoint.checkpoint_files(run):
+        with np.load(f, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays["meta"]))
+        par = meta["parameters"]
+        assert par["collision"]["model"] == "dynamic"
+        c = par["collision"]
+        par["collision"] = {"model": "dynamic", "distance": c["range"], "restitution": c["restitution"],
+                            "background": c["background"], "background_min": c["background_min"]}
+        par["density"] = {**par["density"], "diffusion": 0.1}
+        par["surface"] = {**par["surface"], "asymmetry": 0.5}
+        arrays["meta"] = np.array(json.dumps(meta))
+        with open(f, "wb") as fh:
+            np.savez(fh, **arrays)
+    r = emps.resume(run, overrides={"time.end": 0.12})
+    assert r.status == "completed" and r.summary["resumed_at_steps"] == [reference.summary["steps"]]
+    assert r.summary["parameters"]["collision"]["range"] == 0.8

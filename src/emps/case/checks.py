@@ -54,7 +54,7 @@ def _check_walls(case: Case) -> None:
     d, names = case.case.dim, set()
     if case.geometry.walls and case.wall.model != "particles":
         raise BadKey("geometry.walls", "walls from meshes, polylines and slopes are laid as particle "
-                        "layers: they need wall.model = \"particles\"")
+                     "layers: they need wall.model = \"particles\"")
     for k, w in enumerate(case.geometry.walls):
         key = f"geometry.walls.{k}"
         if w.name in names:
@@ -125,18 +125,18 @@ def check_case(case: Case) -> None:
     l0 = case.resolution.l0
     for b, blk in enumerate(case.geometry.obstacles):
         _check_block(case, f"geometry.obstacles.{b}", blk, "obstacle", 2 * l0,
-                          f"obstacle is thinner than two particle spacings 2 l0 = {2 * l0:g}")
+                           f"obstacle is thinner than two particle spacings 2 l0 = {2 * l0:g}")
     for key, v, plain, sums in (("density.model", case.density.model, "summation", "divergence"),
                                 ("shifting.model", case.shifting.model, "none", "concentration gradient")):
         if case.wall.model != "particles" and v != plain:
             raise BadKey(key, f"{v!r} needs wall.model = 'particles' (its {sums} needs the wall's particles; "
-                            f"the {case.wall.model} wall has functions instead)")
+                         f"the {case.wall.model} wall has functions instead)")
     if case.run.device == "cuda" and case.motion:
         raise BadKey("motion", "moving walls are not supported with run.device = \"cuda\" yet (the GPU "
-                        "engine bins the wall particles once); run them on the CPU")
+                     "engine bins the wall particles once); run them on the CPU")
     if case.run.device == "cuda" and case.wall.model != "particles":
         raise BadKey("wall.model", f"{case.wall.model!r} is not supported with run.device = \"cuda\" (the GPU "
-                        "engine has the multi-layer wall, wall.model = \"particles\", only)")
+                     "engine has the multi-layer wall, wall.model = \"particles\", only)")
     if any(t < 2 * case.resolution.l0 for t in case.geometry.tank):
         raise BadKey("resolution.l0", "particle spacing is larger than half the tank")
     _check_walls(case)
@@ -156,14 +156,14 @@ def check_case(case: Case) -> None:
         tank = case.geometry.tank[:need]
         if pr.point is not None and any(not (-1e-9 <= c <= t + 1e-9) for c, t in zip(pr.point, tank)):
             raise BadKey(f"probes.{k}.point", f"{pr.point} lies outside the tank {list(tank)} "
-                            "(a probe must lie inside the tank or on its faces)")
+                         "(a probe must lie inside the tank or on its faces)")
         if pr.normal is not None and (len(pr.normal) != d or not any(pr.normal)):
             raise BadKey(f"probes.{k}.normal", f"needs {d} components, not all zero")
         if pr.kind == "runup":
             slopes = [w.name for w in case.geometry.walls if w.kind == "slope"]
             if pr.wall not in slopes:
                 raise BadKey(f"probes.{k}.wall", f"{pr.wall!r} is not a slope of geometry.walls (the slopes: "
-                                f"{', '.join(slopes) if slopes else 'none'})")
+                             f"{', '.join(slopes) if slopes else 'none'})")
     _check_forces(case)
     _check_motion(case)
 
@@ -182,10 +182,10 @@ def _check_motion(case: Case) -> None:
             raise BadKey(key, "moving walls are moving wall particles: they need wall.model = \"particles\"")
         if m.part.startswith("tank."):
             raise BadKey(f"{key}.part", f"the tank's faces do not move; make the moving part a box obstacle "
-                            "([[geometry.obstacles]] with a name) or a geometry.walls entry")
+                         "([[geometry.obstacles]] with a name) or a geometry.walls entry")
         if m.part not in movable:
             raise BadKey(f"{key}.part", f"unknown part {m.part!r}; the parts that can move: "
-                            f"{', '.join(movable) or 'none (name a box obstacle or add a geometry.walls entry)'}")
+                         f"{', '.join(movable) or 'none (name a box obstacle or add a geometry.walls entry)'}")
         if m.part in seen:
             raise BadKey(f"{key}.part", f"part {m.part!r} already has a motion")
         seen.add(m.part)
@@ -227,8 +227,9 @@ def _check_forces(case: Case) -> None:
     if case.wall.model != "particles":
         key = "output.forces" if oc.forces else "output.moment_points"
         raise BadKey(key, "forces on wall parts are summed over wall particles: they need "
-                        "wall.model = \"particles\"")
-    sources = ([None] * len(TANK_FACES[d]) + [f"geometry.obstacles.{k}.name" for k in range(len(case.geometry.obstacles))]
+                     "wall.model = \"particles\"")
+    sources = ([None] * len(TANK_FACES[d])
+               + [f"geometry.obstacles.{k}.name" for k in range(len(case.geometry.obstacles))]
                + [f"geometry.walls.{k}.name" for k in range(len(case.geometry.walls))])
     names = part_names(d, case.geometry.obstacles, case.geometry.walls)
     seen = set()
@@ -236,7 +237,7 @@ def _check_forces(case: Case) -> None:
         if key is not None and (not name or name != name.strip() or any(c in name for c in ",\"'")
                                 or not name.isprintable()):
             raise BadKey(key, f"wall part name {name!r} must be non-empty, without leading or trailing "
-                            "spaces, commas, quotes or control characters (a forces.csv column)")
+                         "spaces, commas, quotes or control characters (a forces.csv column)")
         if name in seen:
             raise BadKey(key, f"wall part name {name!r} is taken (the parts: {', '.join(names)})")
         seen.add(name)
@@ -249,4 +250,4 @@ def _check_forces(case: Case) -> None:
     for name in oc.moment_points:
         if name not in seen:
             raise BadKey(f"output.moment_points.{name}", f"unknown wall part {name!r}; the parts: "
-                            f"{', '.join(names)}")
+                         f"{', '.join(names)}")

@@ -62,7 +62,7 @@ def _family_error(e: dict) -> str | None:
         key = ".".join(str(p) for p in loc[2:])
         renamed = getattr(cls.Config, "renamed", {}).get(key)
         hint = (f"; its {renamed} is key '{loc[0]}.{renamed}'" if renamed else "")
-        keys = ", ".join(k for k in cls.Config.model_fields if k != "model") or "none but model"
+        keys = ", ".join(k for k in cls.Config.model_fields if k != "model") or "model only"
         return f"key '{loc[0]}.{key}': {loc[0]}.model = \"{loc[1]}\" does not take {key} (its keys: {keys}){hint}"
     if len(loc) >= 2 and loc[1] in family:
         e["loc"] = (loc[0], *loc[2:])
@@ -87,7 +87,8 @@ def _format_validation(err: ValidationError) -> str:
     if e["type"] == "missing":
         msg = "required key is missing"
     msg = _STRICT.get(e["type"], msg)
-    return f"key '{loc}': {msg}" + (f" (got {e['input']!r})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(e.get("input"), dict | list) else "")
+    shown = e["type"] not in ("missing", "extra_forbidden") and not isinstance(e.get("input"), dict | list)
+    return f"key '{loc}': {msg}" + (f" (got {e['input']!r})" if shown else "")
 
 
 def builtin_cases() -> dict[str, Path]:

@@ -111,7 +111,8 @@ class WallCfg(Section):
     density_function: Literal["exact", "polynomial"] = "exact"  #: removed layers' density: lattice sum or eq 19/21
     polynomial_file: str | None = None  #: JSON written by `emps wallfit` (default: fitted at set-up)
     table_resolution: Annotated[int, Field(ge=2, le=64)] | None = None  #: table nodes per l0 (default 32 2D, 8 3D)
-    min_distance: Annotated[float, Field(gt=0, lt=0.5)] | None = None  #: in l0, f_imp distance (default: half the collision model's distance)
+    #: in l0, f_imp distance (default: half the collision model's distance or range)
+    min_distance: Annotated[float, Field(gt=0, lt=0.5)] | None = None
 
     _known = _one_of(WALL_MODELS, "wall")
 

@@ -28,7 +28,7 @@ step's ``pmin`` pass does at x** (``physics.operators.minimum_row``'s rule: min(
 re_grad) over fluid and wall particles), so that a row depends on the written state only (the
 stepper's own P_min array follows neither the fluid's re-sorting after the step nor a checkpoint).
 Before the first step the wall particles carry no pressure yet: the row at t = 0 takes them as
-the first step's wall pass makes them (``physics.pairs.carried_average`` of the fluid's pressures).
+the first step's wall pass makes them (``physics.carried.carried_average`` of the fluid's pressures).
 """
 
 from __future__ import annotations

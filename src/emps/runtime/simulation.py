@@ -312,7 +312,7 @@ class Simulation:
 
     def _hydrostatic_start(self) -> None:
         """The initial state of the ``continuity`` density model: the fluid at rest under gravity,
-        n = n(P_hydrostatic) (``physics.density.hydrostatic_pressure``, the pressure model's
+        n = n(P_hydrostatic) (``physics.hydrostatic.hydrostatic_pressure``, the pressure model's
         inverse), so that a still tank starts in equilibrium (no acoustic start-up transient)."""
         p, prm = self.particles, self.params
         nf = p.n_fluid

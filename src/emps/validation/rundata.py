@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from emps.case.schema import Case, CaseError, load_case
+from emps.case.schema import Case, CaseError, load_resolved
 from emps.outputs.vtu import read_vtu_points
 from emps.runtime.simulation import read_probes
 
@@ -37,7 +37,7 @@ class RunData:
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise CaseError(f"--from '{run_dir}': summary.json cannot be read: {e}") from None
         try:
-            case = load_case(params)
+            case = load_resolved(params)  # (a run of an older version too)
         except CaseError as e:
             raise CaseError(f"--from '{run_dir}': its parameters are not a valid case: {e}") from None
         try:

@@ -4,7 +4,7 @@ Wall particles do not move and have zero velocity; they take part in the pressur
 the viscous term. Their pressure is not computed from their own number density (they are fixed,
 so they cannot compress like the fluid next to them) but, as in the report, "by summation of fluid
 particles in their neighbourhoods": the kernel average of the surrounding fluid pressures with the
-hydrostatic correction (``physics.pairs.carried_average``). Dummy particles behind them only count in
+hydrostatic correction (``physics.carried.carried_average``). Dummy particles behind them only count in
 the fluid's number density.
 
 Layer counts are derived from the radii, never fixed: a fluid particle next to the wall (at l0/2

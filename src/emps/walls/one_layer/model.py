@@ -2,7 +2,7 @@
 
 Only the first layer of wall particles is kept: fixed ``WALL`` particles, with zero velocity, whose
 pressure is the kernel average of the fluid pressures around them with the hydrostatic correction
-(``physics.pairs.carried_average``, the same formula as the multi-layer wall). The layers behind it are
+(``physics.carried.carried_average``, the same formula as the multi-layer wall). The layers behind it are
 removed; their effect on a fluid particle ``i`` is restored from its position by exact sums over
 their virtual lattice (``walls.lattice``), evaluated in compiled code at every step:
 
@@ -119,7 +119,8 @@ class OneLayerWall:
         t = self._table_terms()
         g = [float(v) for v in case.fluid.gravity] + [0.0] * (3 - d)
         wp = T.OneLayerParams(
-            l0=float(l0), inv_l0=float(1.0 / l0), lap_scale=float(1.0 if case.laplacian.model == "standard" else 1.0 / l0**2),
+            l0=float(l0), inv_l0=float(1.0 / l0),
+            lap_scale=float(1.0 if case.laplacian.model == "standard" else 1.0 / l0**2),
             density=float(params.density) if params is not None else 0.0,
             re_gradient=float(params.re_gradient) if params is not None else 0.0,
             floor=float(params.floor) if params is not None else 0.0, min_distance=float(self.min_distance),
