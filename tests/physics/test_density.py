@@ -1,5 +1,5 @@
-"""The density and free-surface models (``emps.physics.density``, ``emps.physics.surface``) and the dynamic collision
-(``emps.physics.collision.dynamic_collision_row``) against exact answers: lattice sums, linear and
+"""The density and free-surface models (``emps.physics.density``, ``emps.physics.surface``) and the
+dynamic collision (``emps.physics.collision.dynamic_collision_row``) against exact answers: lattice sums, linear and
 quadratic fields, a hydrostatic field, two-particle collisions. The sums run through the production
 row functions (compiled wrappers, the conftest lattice's brute-force lists). Tolerances: rounding
 of ~50-120 pair terms of the field's magnitude, a few hundred ulps."""
