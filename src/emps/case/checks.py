@@ -6,7 +6,16 @@ after its sections are validated (``emps.case.sections``).
 
 from __future__ import annotations
 
-from emps.case.sections import BadKey, Box, Case, FluidBlock, Placed
+# (the annotations name the sections of ``emps.case.sections``, which imports this module)
+
+
+class BadKey(ValueError):
+    """A check's finding about one key: exit 2 with ``key '<key>': <msg>``."""
+
+    def __init__(self, key: str, msg: str):
+        super().__init__(msg)
+        self.key = key
+        self.msg = msg
 
 
 def _source(shape: Placed, key: str, d: int) -> None:

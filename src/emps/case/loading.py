@@ -18,7 +18,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from emps.case.sections import FAMILIES, BadKey, Case
+from emps.case.checks import BadKey
+from emps.case.sections import FAMILIES, Case
 from emps.errors import CaseError
 
 

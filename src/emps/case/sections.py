@@ -15,6 +15,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BeforeValidator, Field, field_validator, model_validator
 
+from emps.case.checks import check_case
 from emps.physics.collision import COLLISION_MODELS
 from emps.physics.density import DENSITY_MODELS
 from emps.physics.model import Family, Section
@@ -31,15 +32,6 @@ NonNeg = Annotated[float, Field(ge=0)]
 FAMILIES: dict[str, Family] = {"pressure": PRESSURE_MODELS, "density": DENSITY_MODELS, "surface": SURFACE_MODELS,
                                "shifting": SHIFTING_MODELS, "gradient": GRADIENT_MODELS,
                                "laplacian": LAPLACIAN_MODELS, "collision": COLLISION_MODELS}
-
-
-class BadKey(ValueError):
-    """A check's finding about one key: exit 2 with ``key '<key>': <msg>``."""
-
-    def __init__(self, key: str, msg: str):
-        super().__init__(msg)
-        self.key = key
-        self.msg = msg
 
 
 def family_section(family: Family):
@@ -317,7 +309,5 @@ class Case(Section):
 
     @model_validator(mode="after")
     def _consistent(self):
-        from emps.case.checks import check_case
-
         check_case(self)
         return self
