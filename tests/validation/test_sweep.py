@@ -13,7 +13,9 @@ from emps.case.schema import CaseError
 from emps.validation.sweep import parse_params, read_sweep_csv, sweep
 
 # a coarse, short hydrostatic tank (10 x 9 fluid particles, 0.05 s): a few seconds per variant
-SHORT = ["time.end=0.05", "resolution.l0=0.048", "output.vtu=false", "output.snapshots=false"]
+#: (the hydrostatic case ships the linear law: the sweeps over Delta take the hyperbolic one)
+SHORT = ["time.end=0.05", "resolution.l0=0.048", "output.vtu=false", "output.snapshots=false",
+         "pressure.model=hyperbolic"]
 
 
 def test_parse_params():
@@ -58,7 +60,8 @@ def test_bad_validate_input_exits_2(capsys, tmp_path, monkeypatch):
                       (["validate", "dambreak", "--from", str(tmp_path)], "summary.json"),
                       (["validate", "dambreak", "--from", str(tmp_path), "--set", "time.end=1"], "--set"),
                       (["validate", "dambreak", "--set", "time.end=0"], "time.end"),
-                      (["sweep", "hydrostatic", "--param", "pressure.delta=0.1", "--scheduler", "tcp://127.0.0.1:1"],
+                      (["sweep", "hydrostatic", "--param", "pressure.delta=0.1", "--set", "pressure.model=hyperbolic",
+                        "--scheduler", "tcp://127.0.0.1:1"],
                        "--scheduler")):
         assert main([*args, "--quiet"]) == 2, args
         err = capsys.readouterr().err
@@ -181,7 +184,7 @@ def test_dask_is_an_optional_extra_loaded_only_by_scheduler(tmp_path, capsys, mo
     # without Dask, --scheduler is refused in one line that says how to install it
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
     code = main(["sweep", "hydrostatic", "--quiet", "--out", str(tmp_path / "s"), "--param", "pressure.delta=0.1",
-                 "--scheduler", "tcp://127.0.0.1:1"])
+                 "--set", "pressure.model=hyperbolic", "--scheduler", "tcp://127.0.0.1:1"])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert "--scheduler" in err and 'pip install -e ".[dask]"' in err and "--workers" in err, err

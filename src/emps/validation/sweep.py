@@ -1,6 +1,6 @@
 """Parameter sweeps: every combination of the given values, each variant in its own run folder.
 
-    emps sweep hydrostatic --param pressure.delta=0.15,0.25,0.35 --out sweeps/delta
+    emps sweep dambreak --param pressure.delta=0.15,0.25,0.35 --out sweeps/delta
     emps sweep dambreak --param resolution.l0=0.012,0.006 --scheduler tcp://127.0.0.1:8786
 
 Variants run in local worker processes (``concurrent.futures``, spawned; no Dask needed) or, with
