@@ -42,7 +42,9 @@ def family_section(family: Family):
         return {"model": family.default, **v} if isinstance(v, dict) and "model" not in v else v
 
     configs = tuple(cls.Config for cls in family.values())
-    union = configs[0] if len(configs) == 1 else Union[configs]  # noqa: UP007 (a run-time tuple of types)
+    if len(configs) == 1:
+        return Annotated[configs[0], BeforeValidator(default_model)]
+    union = Union[configs]  # noqa: UP007 (a run-time tuple of types)
     return Annotated[union, Field(discriminator="model"), BeforeValidator(default_model)]
 
 
