@@ -329,6 +329,7 @@ def test_continuity_starts_hydrostatic_and_a_still_tank_stays_still():
     sim.advance_engine(math.inf, max_steps=200)
     assert sim.umax < 0.03
     over.update({"density.model": "summation", "surface.model": "number-density"})
+    del over["density.diffusion"]  # (a key of the continuity model)
     summation = Simulation(load_case("hydrostatic", over))
     summation.advance_engine(math.inf, max_steps=200)
     assert summation.umax > 0.1
