@@ -14,9 +14,9 @@ from emps.physics.density import density_terms_row
 
 from emps.physics.hydrostatic import hydrostatic_pressure
 
-from emps.physics.surface import flat_surface_asymmetry
-from emps.physics.kernel import LatticeConstants
 from emps.physics.collision import dynamic_collision_row
+from emps.physics.kernel import LatticeConstants
+from emps.physics.surface import flat_surface_asymmetry
 
 RADII = [(2, 3.5), (2, 2.1), (3, 2.1), (3, 3.5)]
 ROUNDING = 1e-11

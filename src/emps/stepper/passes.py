@@ -21,9 +21,21 @@ One step (docs/method.md, "Time step"; the driver ``emps.stepper.driver`` runs t
 Every pass takes the dimension ``D`` and the wall model's code ``W`` as compile-time constants
 (numba literals: the driver is specialised per (D, W), ``emps.stepper.engine.compiled``), so only
 the branch of the run's dimension and the terms of its wall model are compiled. ``prm`` is the
-run's ``StepParams`` (``emps.stepper.params``), read by name. Lists: ``nbr[i * stride + m]``,
-segments ``cnt[0, i]`` (fluid), ``cnt[1, i]`` (+ walls), ``cnt[2, i]`` (+ dummies)
-(``emps.neighbours``).
+run's ``StepParams`` (``emps.stepper.params``), read by name.
+
+Each pass takes the step's state by name, as the records of ``emps.stepper.state``: ``f`` the
+``Fields`` (the stage's positions in ``f.x`` or ``f.x2``, as each pass says), ``lists`` the
+``Lists`` (``nbr[i * stride + m]``, segments ``cnt[0, i]`` (fluid), ``cnt[1, i]`` (+ walls),
+``cnt[2, i]`` (+ dummies); ``emps.neighbours``), ``terms`` the wall model's ``TermData``. ``STAGES``
+lists the passes once; the warm-up's callers (``emps.stepper.warmup``) are made from it.
+
+Under each pass is its parallel loop (``_<pass>_loop``), which takes the arrays themselves, as do
+the per-particle functions it calls (``_predict_one``, ``_density_one``, ...; also the GPU kernels'
+bodies): numba's parallel loops lose the writes made through a named tuple's attribute, even
+through a local name taken before the loop (numba issues 5872, 7135, 10338, open in numba 0.68;
+``tests/stepper/test_records.py`` keeps a reproducer, so that a numba that fixes it is noticed).
+A pass is an inlined call that takes its arrays out of the records: the record costs nothing, and
+the loop compiles to the same code as an array argument list.
 """
 
 from __future__ import annotations
@@ -33,10 +45,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from emps.physics.density import DENSITY_CONTINUITY, SURFACE_ASYMMETRY, density_terms_row, offset_sums, on_surface
+from emps.physics.carried import carried_average, smoothed_pressure
+from emps.physics.collision import COLLISION_FIXED, collision_row, dynamic_collision_row
+from emps.physics.density import DENSITY_CONTINUITY, density_terms_row
 from emps.physics.operators import density_row, gradient_row, laplacian_row, minimum_row
-from emps.physics.pairs import COLLISION_FIXED, carried_average, collision_row, dynamic_collision_row, smoothed_pressure
+from emps.physics.pairs import offset_sums
 from emps.physics.pressure import state_pressure
+from emps.physics.surface import SURFACE_ASYMMETRY, on_surface
 from emps.walls.hooks import wall_collision, wall_constrain, wall_density, wall_gradient, wall_laplacian
 
 # Only reassociation (vectorised sums) and contraction (FMA): results depend on rounding only,
@@ -71,7 +86,7 @@ def _predict_one(D, W, i, X, U, X2, U2, Xref, nbr, cnt, stride, prm, dt, wf, wi,
 
 
 @njit(parallel=True, **KW)
-def predict(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+def _predict_loop(D, W, X, U, X2, U2, Xref, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 1 over the active fluid ``i < n_act``; returns the largest squared move of x* (m^2)."""
     dmax = 0.0
     for i in prange(n_act):
@@ -94,16 +109,18 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, 
     a = i * stride
     if prm.density_model == DENSITY_CONTINUITY:
         s, close, f2, div, dif = density_terms_row(D, i, X, U, N, nbr, a, a + cnt[0, i], a + cnt[2, i], re, re * re,
-                                                   c2, prm.hn0, prm.hn1, prm.hn2)
+                                                   c2, prm.density_hn0, prm.density_hn1,
+                                                   prm.density_hn2)
     else:
         s, close = density_row(D, i, X, nbr, a, a + cnt[2, i], re, re * re, c2)
         f2 = div = dif = 0.0
     n_star = s + wall_density(W, D, i, X, wf, wi, wp)
-    if prm.surface_model == SURFACE_ASYMMETRY and prm.density_model != DENSITY_CONTINUITY and n_star < prm.n_surface:
+    if (prm.surface_model == SURFACE_ASYMMETRY and prm.density_model != DENSITY_CONTINUITY
+            and n_star < prm.pressure_n_surface):
         _, f0, f1, f2_ = offset_sums(D, i, X, nbr, a, a + cnt[2, i], re, re * re, 1)  # only where n* is low
         f2 = f0 * f0 + f1 * f1 + f2_ * f2_
     if prm.density_model == DENSITY_CONTINUITY:
-        rate = -N[i] * prm.divergence_coef * div + prm.diffusion_coef * dif
+        rate = -N[i] * prm.density_divergence_coef * div + prm.density_diffusion_coef * dif
         DU[D, i] = rate
         n = N[i] + dt * rate
     else:
@@ -115,8 +132,9 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, 
     hit = False
     du0 = du1 = du2 = 0.0
     if close > 0 and prm.collision_model == COLLISION_FIXED:
-        du0, du1, du2, hit = collision_row(D, i, X, U, nbr, a, a + cnt[0, i], a + cnt[2, i], c2, prm.restitution)
-    v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.restitution, wf, wi, wp)
+        du0, du1, du2, hit = collision_row(D, i, X, U, nbr, a, a + cnt[0, i], a + cnt[2, i], c2,
+                                           prm.collision_restitution)
+    v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.collision_restitution, wf, wi, wp)
     if whit:
         du0 += v0
         du1 += v1
@@ -131,7 +149,7 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, 
 
 
 @njit(parallel=True, **KW)
-def density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+def _density_loop(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 2 at x*: n, P and the fixed collision's changes of every active fluid particle;
     returns the number of particles that collide."""
     hits = 0
@@ -141,22 +159,22 @@ def density(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, n_act, prm, dt, wf, w
 
 
 @njit(parallel=True, **KW)
-def density_rows(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
+def _density_rows_loop(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
     """n and P (no collision) of the particles ``rows[:n_rows]``."""
     for r in prange(n_rows):
         _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, wi, wp, False)
 
 
 @njit(**KW)
-def density_rows_serial(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
+def _density_rows_serial_loop(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, rows, n_rows, prm, dt, wf, wi, wp):
     """``density_rows`` without a parallel region (a handful of rows)."""
     for r in range(n_rows):
         _density_one(D, W, rows[r], X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, wi, wp, False)
 
 
 @njit(parallel=True, **KW)
-def collide(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
-    """The dynamic collision (``physics.pairs.dynamic_collision_row``) at x*, after the density
+def _collide_loop(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
+    """The dynamic collision (``physics.collision.dynamic_collision_row``) at x*, after the density
     pass (it reads this step's fluid pressures, and the walls' of the last step): adds to the
     velocity changes ``DU[:D]`` and flags ``moved``; returns the number of particles moved. The
     background pressure's cap is lambda times the largest fluid pressure of the step."""
@@ -173,14 +191,14 @@ def collide(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
 def _collide_one(D, i, X, U, P, DU, moved, nbr, cnt, stride, prm, dt, p_max):
     """The dynamic collision of fluid particle i (``collide``; ``p_max`` the step's largest fluid
     pressure): adds to ``DU[:D, i]``, flags ``moved[i]``; returns 1 if i is moved."""
-    lam = prm.dpc_background
-    p_hi = max(lam * p_max, prm.dpc_background_min)
+    lam = prm.collision_background
+    p_hi = max(lam * p_max, prm.collision_background_min)
     scale = dt / prm.density
-    dc = prm.collision_distance  # the DPC's range (Jandaghian et al.: l0)
+    dc = prm.collision_range  # the DPC's range (Jandaghian et al.: l0)
     eta2 = 0.01 * prm.l0 * prm.l0
     a = i * stride
     du0, du1, du2, hit = dynamic_collision_row(D, i, X, U, P, nbr, a, a + cnt[0, i], a + cnt[1, i], dc, eta2,
-                                               scale, lam, prm.dpc_background_min, p_hi)
+                                               scale, lam, prm.collision_background_min, p_hi)
     if hit or moved[i]:
         DU[0, i] += du0
         DU[1, i] += du1
@@ -192,7 +210,7 @@ def _collide_one(D, i, X, U, P, DU, moved, nbr, cnt, stride, prm, dt, p_max):
 
 
 @njit(parallel=True, **KW)
-def commit_density(D, N, DU, n_act, dt):
+def _commit_density_loop(D, N, DU, n_act, dt):
     """``continuity``: n^{k+1} = n^k + dt dn/dt of the active fluid (the rate from ``density``)."""
     for i in prange(n_act):
         N[i] += dt * DU[D, i]
@@ -200,7 +218,7 @@ def commit_density(D, N, DU, n_act, dt):
 
 # -- 3. wall pressures, smoothing, neighbourhood minimum ---------------------------------------------
 @njit(parallel=True, **KW)
-def walls(D, X, P, nbr, cnt, stride, prm, acc):
+def _walls_loop(D, X, P, nbr, cnt, stride, prm, acc):
     """Wall-particle pressures ``nf <= i < n_list`` (``_wall_one``)."""
     for i in prange(prm.n_fluid, prm.n_list):
         _wall_one(D, i, X, P, nbr, cnt, stride, prm, acc)
@@ -209,7 +227,7 @@ def walls(D, X, P, nbr, cnt, stride, prm, acc):
 @njit(inline="always", **KW)
 def _wall_one(D, i, X, P, nbr, cnt, stride, prm, acc):
     """The pressure of wall particle i: the kernel average of the fluid pressures around, carried
-    hydrostatically (``physics.pairs.carried_average``). With moving walls ``acc`` (``[d, n_wall]``,
+    hydrostatically (``physics.carried.carried_average``). With moving walls ``acc`` (``[d, n_wall]``,
     m/s^2) holds each wall particle's acceleration: the fluid at the wall moves with it, so its
     pressure gradient is rho (g - a_w) and the carry uses g - a_w (empty ``acc``: walls at rest)."""
     re = prm.re_gradient
@@ -225,7 +243,7 @@ def _wall_one(D, i, X, P, nbr, cnt, stride, prm, acc):
 
 
 @njit(parallel=True, **KW)
-def smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm):
+def _smooth_loop(D, X, P, PS, nbr, cnt, stride, n_act, prm):
     """Pressure smoothing of the active fluid (after the wall pressures): new values into ``PS``
     first, so that every average reads the unsmoothed pressures."""
     re = prm.re_gradient
@@ -233,13 +251,13 @@ def smooth(D, X, P, PS, nbr, cnt, stride, n_act, prm):
     for i in prange(n_act):
         a = i * stride
         PS[i] = smoothed_pressure(D, i, X, P, nbr, a, a + cnt[1, i], re, re2, prm.density, prm.g0, prm.g1, prm.g2,
-                                  prm.floor, prm.smoothing)
+                                  prm.floor, prm.pressure_smoothing)
     for i in prange(n_act):
         P[i] = PS[i]
 
 
 @njit(parallel=True, **KW)
-def pmin(D, X, P, Pmin, nbr, cnt, stride, n_act, prm):
+def _pmin_loop(D, X, P, Pmin, nbr, cnt, stride, n_act, prm):
     """``Pmin[i]`` = the neighbourhood minimum of P of the active fluid and the wall rows."""
     nf, n_list = prm.n_fluid, prm.n_list
     re = prm.re_gradient
@@ -286,7 +304,7 @@ def _correct_one(D, W, i, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, s
 
 
 @njit(parallel=True, **KW)
-def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
+def _correct_loop(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n_act, prm, dt, wf, wi, wp):
     """Pass 4 at x**: returns (largest speed m/s, number of non-finite speeds, largest squared
     move m^2, number of particles outside the domain, flagged in ``outflag``)."""
     vmax = 0.0
@@ -302,25 +320,24 @@ def correct(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, stride, n
     return vmax, bad, dmax, out
 
 
-
 @njit(parallel=True, **KW)
-def shift(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
-    """Particle shifting (``physics.density``, ``shifting.model = "fickian"``) at x^{k+1}: the shifts
+def _shift_loop(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
+    """Particle shifting (``physics.shifting``, ``shifting.model = "fickian"``) at x^{k+1}: the shifts
     of every active fluid particle first (into ``DU[:D]``, so that all read the unshifted
     positions), then applied; with the continuity density n follows the hydrostatic gradient.
     Returns the largest squared move since the last list build (m^2)."""
     re = prm.re_density
     re2 = re * re
-    c = -prm.shift_coef
+    c = -prm.shifting_coef
     for i in prange(n_act):
         a = i * stride
         s, g0, g1, g2 = offset_sums(D, i, X, nbr, a, a + cnt[2, i], re, re2, 2)
-        keep = s >= prm.n_surface  # (the free surface is not shifted)
+        keep = s >= prm.pressure_n_surface  # (the free surface is not shifted)
         DU[0, i] = c * g0 if keep else 0.0
         DU[1, i] = c * g1 if keep else 0.0
         if D > 2:
             DU[2, i] = c * g2 if keep else 0.0
-    h = (prm.hn0, prm.hn1, prm.hn2)
+    h = (prm.density_hn0, prm.density_hn1, prm.density_hn2)
     dmax = 0.0
     for i in prange(n_act):
         dn = 0.0
@@ -334,3 +351,97 @@ def shift(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
             N[i] += dn
         dmax = max(dmax, disp)
     return dmax
+
+
+# -- the passes, by name (each unpacks the records for its parallel loop) -------------------------------
+@njit(inline="always", **KW)
+def predict(D, W, f, lists, n_act, prm, dt, terms):
+    """Pass 1 at x^k (``f.x``, ``f.u``; x*, u* into ``f.x2``, ``f.u2``) over the active fluid
+    ``i < n_act``; returns the largest squared move of x* since the last build (m^2)."""
+    return _predict_loop(D, W, f.x, f.u, f.x2, f.u2, f.xref, lists.nbr, lists.cnt, lists.stride, n_act, prm, dt,
+                         terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def density(D, W, f, lists, n_act, prm, dt, terms):
+    """Pass 2 at x* (``f.x2``): n, P and the fixed collision's velocity changes of every active
+    fluid particle; returns the number of particles that collide."""
+    return _density_loop(D, W, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, n_act, prm,
+                         dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def density_rows(D, W, f, lists, rows, n_rows, prm, dt, terms):
+    """n and P (no collision) at ``f.x2`` of the particles ``rows[:n_rows]`` (parallel)."""
+    _density_rows_loop(D, W, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, rows, n_rows,
+                       prm, dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def density_rows_serial(D, W, f, lists, rows, n_rows, prm, dt, terms):
+    """``density_rows`` without a parallel region (a handful of rows)."""
+    _density_rows_serial_loop(D, W, f.x2, f.u2, f.n, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, rows,
+                              n_rows, prm, dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def collide(D, f, lists, n_act, prm, dt):
+    """The dynamic collision at x* (``f.x2``), after the density pass; returns the number of
+    particles moved."""
+    return _collide_loop(D, f.x2, f.u2, f.p, f.du, f.moved, lists.nbr, lists.cnt, lists.stride, n_act, prm, dt)
+
+
+@njit(inline="always", **KW)
+def commit_density(D, f, n_act, dt):
+    """``continuity``: n^{k+1} = n^k + dt dn/dt of the active fluid."""
+    _commit_density_loop(D, f.n, f.du, n_act, dt)
+
+
+@njit(inline="always", **KW)
+def walls(D, f, lists, prm, acc):
+    """Wall-particle pressures at x** (``f.x2``); ``acc`` the moving walls' accelerations."""
+    _walls_loop(D, f.x2, f.p, lists.nbr, lists.cnt, lists.stride, prm, acc)
+
+
+@njit(inline="always", **KW)
+def smooth(D, f, lists, n_act, prm):
+    """Pressure smoothing of the active fluid at x** (``f.x2``; scratch ``f.ps``)."""
+    _smooth_loop(D, f.x2, f.p, f.ps, lists.nbr, lists.cnt, lists.stride, n_act, prm)
+
+
+@njit(inline="always", **KW)
+def pmin(D, f, lists, n_act, prm):
+    """The neighbourhood minimum of P at x** (``f.x2``) into ``f.pmin``."""
+    _pmin_loop(D, f.x2, f.p, f.pmin, lists.nbr, lists.cnt, lists.stride, n_act, prm)
+
+
+@njit(inline="always", **KW)
+def correct(D, W, f, lists, n_act, prm, dt, terms):
+    """Pass 4 at x** (``f.x2``, ``f.u2``; x^{k+1}, u^{k+1} into ``f.x``, ``f.u``): returns (largest
+    speed, non-finite speeds, largest squared move, particles outside the domain)."""
+    return _correct_loop(D, W, f.x2, f.u2, f.x, f.u, f.xref, f.outflag, f.ids, f.p, f.pmin, lists.nbr, lists.cnt,
+                         lists.stride, n_act, prm, dt, terms.f, terms.i, terms.p)
+
+
+@njit(inline="always", **KW)
+def shift(D, f, lists, n_act, prm):
+    """Particle shifting at x^{k+1} (``f.x``); returns the largest squared move since the build."""
+    return _shift_loop(D, f.x, f.xref, f.n, f.du, lists.nbr, lists.cnt, lists.stride, n_act, prm)
+
+
+#: The passes of a step, in order, once: (name, function, takes the wall model's code W). Every
+#: pass takes ``D`` (and ``W``) first, then the records and numbers its own doc names; the callers
+#: with D and W as compile-time constants (``emps.stepper.warmup.literal_passes``) are made from it.
+STAGES = (
+    ("predict", predict, True),
+    ("density", density, True),
+    ("density_rows", density_rows, True),
+    ("density_rows_serial", density_rows_serial, True),
+    ("collide", collide, False),
+    ("commit_density", commit_density, False),
+    ("walls", walls, False),
+    ("smooth", smooth, False),
+    ("pmin", pmin, False),
+    ("correct", correct, True),
+    ("shift", shift, False),
+)
