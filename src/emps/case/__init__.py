@@ -1,2 +1,2 @@
-"""A case: the TOML file validated into a frozen ``Case`` (``schema``) and the run's derived constants,
-computed once (``params.RunParameters``)."""
+"""A case: the TOML file (``loading``) validated into a frozen ``Case`` (``sections``, ``checks``)
+and the run's derived constants, computed once (``params.RunParameters``)."""
