@@ -44,10 +44,10 @@ class GpuEngine(Engine):
     #: looked at between calls): a few seconds of GPU time
     call_particle_steps = 2_000_000_000
 
-    def __init__(self, particles, params, terms, cells_per_radius: int = 2, sync_every: int = 16):
+    def __init__(self, particles, params, wall, cells_per_radius: int = 2, sync_every: int = 16):
         self._dev = None
         self._stale = False  #: the host's copies of the engine's own buffers are older than the device's
-        super().__init__(particles, params, terms, cells_per_radius)
+        super().__init__(particles, params, wall, cells_per_radius)
         self.sync_every = int(sync_every)
         self.k = K.build(self.d, wall.code)
         prm = self.prm
