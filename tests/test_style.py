@@ -9,7 +9,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.skip(reason="enabled once stepper/gpu/runtime/case/physics are clean")
 def test_ruff_check_passes():
     ruff = pytest.importorskip("ruff.__main__", reason="ruff is not installed (pip install -e \".[test]\")")
     r = subprocess.run([ruff.find_ruff_bin(), "check", "--no-cache", "src", "tests", "benchmarks"], cwd=ROOT,

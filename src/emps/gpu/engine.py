@@ -39,9 +39,10 @@ from emps.gpu.kernels import (
     TPB,
     blocks,
 )
-from emps.physics.density import DENSITY_CONTINUITY, DENSITY_SUMMATION, SHIFT_FICKIAN
+from emps.physics.collision import COLLISION_DYNAMIC
+from emps.physics.density import DENSITY_CONTINUITY, DENSITY_SUMMATION
 from emps.physics.operators import GRAD_SUM
-from emps.physics.pairs import COLLISION_DYNAMIC
+from emps.physics.shifting import SHIFT_FICKIAN
 from emps.stepper.control import LEFT_DOMAIN, STOP, UNSTABLE
 from emps.stepper.engine import Engine
 from emps.stepper.state import CLOCK, Fields, Lists
@@ -64,7 +65,7 @@ class GpuEngine(Engine):
         self.k = K.build(self.d, wall.code)
         prm = self.prm
         self._dynamic = prm.collision_model == COLLISION_DYNAMIC
-        self._smooth = prm.smoothing > 0.0
+        self._smooth = prm.pressure_smoothing > 0.0
         self._pmin = prm.gradient_model != GRAD_SUM
         self._continuity = prm.density_model == DENSITY_CONTINUITY
         self._shifting = prm.shifting_model == SHIFT_FICKIAN

@@ -38,8 +38,8 @@ from numba import cuda, float64
 from emps.gpu.shared import device, simulated
 from emps.neighbours.celllists import _build_row, cell_of
 from emps.particles import OUT
+from emps.physics.carried import smoothed_pressure
 from emps.physics.operators import minimum_row
-from emps.physics.pairs import smoothed_pressure
 from emps.stepper import passes
 from emps.stepper.control import (
     LEFT_DOMAIN,
@@ -394,7 +394,7 @@ def build(D: int, W: int = 0) -> SimpleNamespace:
         re = prm.re_gradient
         a = i * stride
         PS[i] = smoothed(D, i, X, P, nbr, a, a + cnt[1, i], re, re * re, prm.density, prm.g0, prm.g1, prm.g2,
-                         prm.floor, prm.smoothing)
+                         prm.floor, prm.pressure_smoothing)
 
     @cuda.jit
     def copy_smoothed(f, clock):

@@ -28,7 +28,7 @@ step's ``pmin`` pass does at x** (``physics.operators.minimum_row``'s rule: min(
 re_grad) over fluid and wall particles), so that a row depends on the written state only (the
 stepper's own P_min array follows neither the fluid's re-sorting after the step nor a checkpoint).
 Before the first step the wall particles carry no pressure yet: the row at t = 0 takes them as
-the first step's wall pass makes them (``physics.pairs.carried_average`` of the fluid's pressures).
+the first step's wall pass makes them (``physics.carried.carried_average`` of the fluid's pressures).
 """
 
 from __future__ import annotations
@@ -40,9 +40,10 @@ from numba import njit
 
 from emps.neighbours.celllists import bin_static
 from emps.particles import FLUID
+from emps.physics.carried import carried_average
 from emps.physics.kernel import in_support, weight
 from emps.physics.operators import GRAD_CMPS, GRAD_SUM, gradient_pair, laplacian_weight, minimum_row
-from emps.physics.pairs import carried_average, offset
+from emps.physics.pairs import offset
 
 
 class ForceSet:
@@ -64,8 +65,8 @@ class ForceSet:
         self.columns = [f"{n}.{c}" for n in self.parts for c in comps]
         p = params
         self.d, self.nf = d, n_fluid
-        self.consts = (float(p.re_gradient), float(p.re_laplacian), int(p.gradient_model), int(p.laplacian_model),
-                       float(p.gradient_coef), float(p.laplacian_coef), float(p.l0) ** d, float(p.viscosity),
+        self.consts = (float(p.re_gradient), float(p.re_laplacian), int(p.gradient.code), int(p.laplacian.code),
+                       float(p.gradient.coef), float(p.laplacian.coef), float(p.l0) ** d, float(p.viscosity),
                        float(p.density), np.asarray(p.gravity, dtype=np.float64), float(p.floor))
 
     def sample(self, particles, before_first_step: bool) -> list[float]:

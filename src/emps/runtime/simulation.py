@@ -21,7 +21,8 @@ from emps.outputs import runfolder as rf
 from emps.outputs.forces import ForceSet
 from emps.outputs.probes import ProbeSet
 from emps.particles import FLUID, Particles
-from emps.physics.density import DENSITY_CONTINUITY, hydrostatic_pressure
+from emps.physics.density import DENSITY_CONTINUITY
+from emps.physics.hydrostatic import hydrostatic_pressure
 from emps.runtime.results import RunResult, RunUnstable
 from emps.stepper.control import LEFT_DOMAIN, UNSTABLE
 from emps.stepper.engine import Engine
@@ -70,7 +71,7 @@ class Simulation:
             self.engine = make_engine(self.particles, self.params, self.wall)
         else:
             self.engine = Engine(self.particles, self.params, self.wall, moving=self.moving)
-        if self.params.density_model == DENSITY_CONTINUITY:
+        if self.params.number_density.code == DENSITY_CONTINUITY:
             self._hydrostatic_start()
 
     @property
@@ -311,18 +312,18 @@ class Simulation:
 
     def _hydrostatic_start(self) -> None:
         """The initial state of the ``continuity`` density model: the fluid at rest under gravity,
-        n = n(P_hydrostatic) (``physics.density.hydrostatic_pressure``, the pressure model's
+        n = n(P_hydrostatic) (``physics.hydrostatic.hydrostatic_pressure``, the pressure model's
         inverse), so that a still tank starts in equilibrium (no acoustic start-up transient)."""
         p, prm = self.particles, self.params
         nf = p.n_fluid
         ph = hydrostatic_pressure(p.x[:nf], prm.g, prm.density, prm.l0)
-        p.number_density[:nf] = prm.pressure_model.number_density_at(ph)
+        p.number_density[:nf] = prm.pressure.number_density_at(ph)
         p.pressure[:nf] = ph
 
     def _initial_density(self) -> np.ndarray:
         """The fluid's number density at the start: the summation (eq 5), or the continuity
         model's state as set up."""
-        if self.params.density_model == DENSITY_CONTINUITY:
+        if self.params.number_density.code == DENSITY_CONTINUITY:
             return self.particles.number_density[: self.particles.n_fluid].copy()
         return self.engine.number_density()
 

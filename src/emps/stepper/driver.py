@@ -19,9 +19,10 @@ from numba import literally, njit
 
 from emps.neighbours.celllists import bin_into, build_lists, permute_columns, permute_vector, sort_fluid
 from emps.particles import OUT
-from emps.physics.density import DENSITY_CONTINUITY, SHIFT_FICKIAN
+from emps.physics.collision import COLLISION_DYNAMIC
+from emps.physics.density import DENSITY_CONTINUITY
 from emps.physics.operators import GRAD_SUM
-from emps.physics.pairs import COLLISION_DYNAMIC
+from emps.physics.shifting import SHIFT_FICKIAN
 from emps.stepper import passes
 from emps.stepper.control import (
     LEFT_DOMAIN,
@@ -221,7 +222,7 @@ def advance(D, W, s, prm, req):
             n_act = c["n_act"]
             dt = c["dt"]
             passes.walls(D, f, lists, prm, mv.acc)
-            if prm.smoothing > 0.0:
+            if prm.pressure_smoothing > 0.0:
                 passes.smooth(D, f, lists, n_act, prm)
             if prm.gradient_model != GRAD_SUM:
                 passes.pmin(D, f, lists, n_act, prm)

@@ -45,10 +45,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from emps.physics.density import DENSITY_CONTINUITY, SURFACE_ASYMMETRY, density_terms_row, offset_sums, on_surface
+from emps.physics.carried import carried_average, smoothed_pressure
+from emps.physics.collision import COLLISION_FIXED, collision_row, dynamic_collision_row
+from emps.physics.density import DENSITY_CONTINUITY, density_terms_row
 from emps.physics.operators import density_row, gradient_row, laplacian_row, minimum_row
-from emps.physics.pairs import COLLISION_FIXED, carried_average, collision_row, dynamic_collision_row, smoothed_pressure
+from emps.physics.pairs import offset_sums
 from emps.physics.pressure import state_pressure
+from emps.physics.surface import SURFACE_ASYMMETRY, on_surface
 from emps.walls.hooks import wall_collision, wall_constrain, wall_density, wall_gradient, wall_laplacian
 
 # Only reassociation (vectorised sums) and contraction (FMA): results depend on rounding only,
@@ -106,16 +109,18 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, 
     a = i * stride
     if prm.density_model == DENSITY_CONTINUITY:
         s, close, f2, div, dif = density_terms_row(D, i, X, U, N, nbr, a, a + cnt[0, i], a + cnt[2, i], re, re * re,
-                                                   c2, prm.hn0, prm.hn1, prm.hn2)
+                                                   c2, prm.density_hn0, prm.density_hn1,
+                                                   prm.density_hn2)
     else:
         s, close = density_row(D, i, X, nbr, a, a + cnt[2, i], re, re * re, c2)
         f2 = div = dif = 0.0
     n_star = s + wall_density(W, D, i, X, wf, wi, wp)
-    if prm.surface_model == SURFACE_ASYMMETRY and prm.density_model != DENSITY_CONTINUITY and n_star < prm.n_surface:
+    if (prm.surface_model == SURFACE_ASYMMETRY and prm.density_model != DENSITY_CONTINUITY
+            and n_star < prm.pressure_n_surface):
         _, f0, f1, f2_ = offset_sums(D, i, X, nbr, a, a + cnt[2, i], re, re * re, 1)  # only where n* is low
         f2 = f0 * f0 + f1 * f1 + f2_ * f2_
     if prm.density_model == DENSITY_CONTINUITY:
-        rate = -N[i] * prm.divergence_coef * div + prm.diffusion_coef * dif
+        rate = -N[i] * prm.density_divergence_coef * div + prm.density_diffusion_coef * dif
         DU[D, i] = rate
         n = N[i] + dt * rate
     else:
@@ -127,8 +132,9 @@ def _density_one(D, W, i, X, U, N, P, DU, moved, nbr, cnt, stride, prm, dt, wf, 
     hit = False
     du0 = du1 = du2 = 0.0
     if close > 0 and prm.collision_model == COLLISION_FIXED:
-        du0, du1, du2, hit = collision_row(D, i, X, U, nbr, a, a + cnt[0, i], a + cnt[2, i], c2, prm.restitution)
-    v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.restitution, wf, wi, wp)
+        du0, du1, du2, hit = collision_row(D, i, X, U, nbr, a, a + cnt[0, i], a + cnt[2, i], c2,
+                                           prm.collision_restitution)
+    v0, v1, v2, whit = wall_collision(W, D, i, X, U, col, prm.collision_restitution, wf, wi, wp)
     if whit:
         du0 += v0
         du1 += v1
@@ -168,7 +174,7 @@ def _density_rows_serial_loop(D, W, X, U, N, P, DU, moved, nbr, cnt, stride, row
 
 @njit(parallel=True, **KW)
 def _collide_loop(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
-    """The dynamic collision (``physics.pairs.dynamic_collision_row``) at x*, after the density
+    """The dynamic collision (``physics.collision.dynamic_collision_row``) at x*, after the density
     pass (it reads this step's fluid pressures, and the walls' of the last step): adds to the
     velocity changes ``DU[:D]`` and flags ``moved``; returns the number of particles moved. The
     background pressure's cap is lambda times the largest fluid pressure of the step."""
@@ -185,14 +191,14 @@ def _collide_loop(D, X, U, P, DU, moved, nbr, cnt, stride, n_act, prm, dt):
 def _collide_one(D, i, X, U, P, DU, moved, nbr, cnt, stride, prm, dt, p_max):
     """The dynamic collision of fluid particle i (``collide``; ``p_max`` the step's largest fluid
     pressure): adds to ``DU[:D, i]``, flags ``moved[i]``; returns 1 if i is moved."""
-    lam = prm.dpc_background
-    p_hi = max(lam * p_max, prm.dpc_background_min)
+    lam = prm.collision_background
+    p_hi = max(lam * p_max, prm.collision_background_min)
     scale = dt / prm.density
-    dc = prm.collision_distance  # the DPC's range (Jandaghian et al.: l0)
+    dc = prm.collision_range  # the DPC's range (Jandaghian et al.: l0)
     eta2 = 0.01 * prm.l0 * prm.l0
     a = i * stride
     du0, du1, du2, hit = dynamic_collision_row(D, i, X, U, P, nbr, a, a + cnt[0, i], a + cnt[1, i], dc, eta2,
-                                               scale, lam, prm.dpc_background_min, p_hi)
+                                               scale, lam, prm.collision_background_min, p_hi)
     if hit or moved[i]:
         DU[0, i] += du0
         DU[1, i] += du1
@@ -221,7 +227,7 @@ def _walls_loop(D, X, P, nbr, cnt, stride, prm, acc):
 @njit(inline="always", **KW)
 def _wall_one(D, i, X, P, nbr, cnt, stride, prm, acc):
     """The pressure of wall particle i: the kernel average of the fluid pressures around, carried
-    hydrostatically (``physics.pairs.carried_average``). With moving walls ``acc`` (``[d, n_wall]``,
+    hydrostatically (``physics.carried.carried_average``). With moving walls ``acc`` (``[d, n_wall]``,
     m/s^2) holds each wall particle's acceleration: the fluid at the wall moves with it, so its
     pressure gradient is rho (g - a_w) and the carry uses g - a_w (empty ``acc``: walls at rest)."""
     re = prm.re_gradient
@@ -245,7 +251,7 @@ def _smooth_loop(D, X, P, PS, nbr, cnt, stride, n_act, prm):
     for i in prange(n_act):
         a = i * stride
         PS[i] = smoothed_pressure(D, i, X, P, nbr, a, a + cnt[1, i], re, re2, prm.density, prm.g0, prm.g1, prm.g2,
-                                  prm.floor, prm.smoothing)
+                                  prm.floor, prm.pressure_smoothing)
     for i in prange(n_act):
         P[i] = PS[i]
 
@@ -317,7 +323,7 @@ def _correct_loop(D, W, X2, U2, X, U, Xref, outflag, ids, P, Pmin, nbr, cnt, str
 
 @njit(parallel=True, **KW)
 def _shift_loop(D, X, Xref, N, DU, nbr, cnt, stride, n_act, prm):
-    """Particle shifting (``physics.density``, ``shifting.model = "fickian"``) at x^{k+1}: the shifts
+    """Particle shifting (``physics.shifting``, ``shifting.model = "fickian"``) at x^{k+1}: the shifts
     of every active fluid particle first (into ``DU[:D]``, so that all read the unshifted
     positions), then applied; with the continuity density n follows the hydrostatic gradient.
     Returns the largest squared move since the last list build (m^2)."""
@@ -334,10 +340,10 @@ def _shift_one(D, i, X, DU, nbr, cnt, stride, prm):
     """The shift of fluid particle i, -A l0^2 (2d/n0) grad n from the unshifted positions, into
     ``DU[:D, i]`` (0 on the free surface, which is not shifted)."""
     re = prm.re_density
-    c = -prm.shift_coef
+    c = -prm.shifting_coef
     a = i * stride
     s, g0, g1, g2 = offset_sums(D, i, X, nbr, a, a + cnt[2, i], re, re * re, 2)
-    keep = s >= prm.n_surface
+    keep = s >= prm.pressure_n_surface
     DU[0, i] = c * g0 if keep else 0.0
     DU[1, i] = c * g1 if keep else 0.0
     if D > 2:
@@ -348,7 +354,7 @@ def _shift_one(D, i, X, DU, nbr, cnt, stride, prm):
 def _shifted_one(D, i, X, Xref, N, DU, prm):
     """Fluid particle i moved by its shift ``DU[:D, i]``; with the continuity density n follows the
     hydrostatic gradient. Returns the squared move since the last list build (m^2)."""
-    h = (prm.hn0, prm.hn1, prm.hn2)
+    h = (prm.density_hn0, prm.density_hn1, prm.density_hn2)
     dn = 0.0
     disp = 0.0
     for k in range(D):

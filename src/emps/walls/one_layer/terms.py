@@ -39,8 +39,8 @@ from typing import NamedTuple
 
 from numba import njit
 
+from emps.physics.carried import carried_sums
 from emps.physics.kernel import weight
-from emps.physics.pairs import carried_sums
 
 
 class OneLayerParams(NamedTuple):
