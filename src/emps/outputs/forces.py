@@ -34,6 +34,7 @@ the first step's wall pass makes them (``physics.carried.carried_average`` of th
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -44,6 +45,34 @@ from emps.physics.carried import carried_average
 from emps.physics.kernel import in_support, weight
 from emps.physics.operators import GRAD_CMPS, GRAD_SUM, gradient_pair, laplacian_weight, minimum_row
 from emps.physics.pairs import offset
+
+
+class ForceConstants(NamedTuple):
+    """The run's constants the force sums read (SI units)."""
+
+    re_g: float  #: m, the gradient's radius
+    re_l: float  #: m, the Laplacian's radius
+    grad_model: int  #: the gradient model's code
+    lap_model: int  #: the Laplacian model's code
+    grad_coef: float  #: the gradient's factor d / n0
+    lap_coef: float  #: the Laplacian's factor
+    vol: float  #: m^d, l0^d: a particle's volume
+    nu: float  #: m^2/s
+    rho: float  #: kg/m^3
+    g0: float  #: m/s^2, gravity by component (the third 0 in 2D)
+    g1: float
+    g2: float
+    floor: float  #: m, the distance floor of the weight
+
+
+class WallParts(NamedTuple):
+    """The wall parts summed: wall particles ``nf <= j < w1``, ``slot[j - nf]`` the row of their part
+    (-1: not summed), ``points`` each part's moment point ``[n_parts, d]``."""
+
+    nf: int
+    w1: int
+    slot: np.ndarray
+    points: np.ndarray
 
 
 class ForceSet:
@@ -65,19 +94,19 @@ class ForceSet:
         self.columns = [f"{n}.{c}" for n in self.parts for c in comps]
         p = params
         self.d, self.nf = d, n_fluid
-        self.consts = (float(p.re_gradient), float(p.re_laplacian), int(p.gradient.code), int(p.laplacian.code),
-                       float(p.gradient.coef), float(p.laplacian.coef), float(p.l0) ** d, float(p.viscosity),
-                       float(p.density), np.asarray(p.gravity, dtype=np.float64), float(p.floor))
+        g = [float(v) for v in p.gravity] + [0.0] * (3 - d)
+        self.consts = ForceConstants(float(p.re_gradient), float(p.re_laplacian), int(p.gradient.code),
+                                     int(p.laplacian.code), float(p.gradient.coef), float(p.laplacian.coef),
+                                     float(p.l0) ** d, float(p.viscosity), float(p.density), g[0], g[1], g[2],
+                                     float(p.floor))
 
     def sample(self, particles, before_first_step: bool) -> list[float]:
         """Forces (N per metre of width in 2D, N in 3D) and moments (N m / m, N m) of the parts."""
         if not self.parts:
             return []
         p = particles
-        re_g, re_l, gm, lm, gc, lc, vol, nu, rho, g, floor = self.consts
-        out = wall_forces(p.xt, p.ut, p.pressure, p.kind, self.nf, self.nf + len(self.wall_slot),
-                          self.wall_slot, len(self.parts), self.points, re_g, re_l, gm, lm, gc, lc, vol, nu, rho,
-                          g, floor, before_first_step)
+        parts = WallParts(self.nf, self.nf + len(self.wall_slot), self.wall_slot, self.points)
+        out = wall_forces(p.xt, p.ut, p.pressure, p.kind, parts, self.consts, before_first_step)
         return [float(v) for v in out.ravel()]
 
 
@@ -123,12 +152,16 @@ def _near(D, X, x0, x1, x2, r2max, first, start, items, slots, lo, h, dims, out)
 
 
 @njit(cache=True)
-def wall_forces(X, U, P, kind, nf, w1, slot, n_parts, points, re_g, re_l, grad_model, lap_model, grad_coef,
-                lap_coef, vol, nu, rho, g, floor, carry):
+def wall_forces(X, U, P, kind, parts, c, carry):
     """Force and moment of the fluid on each part (module docstring): ``[n_parts, d + (1 or 3)]``,
-    rows in part-slot order. Wall particles are ``nf <= j < w1``, ``slot[j - nf]`` the row of
-    their part (-1: not summed). ``vol`` = l0^d (m^d), so that ``rho vol`` is a particle's mass;
-    ``carry``: take the wall pressures as carried from the fluid (before the first step)."""
+    rows in part-slot order (``parts``: ``WallParts``; ``c``: ``ForceConstants``; ``vol`` = l0^d, so
+    that ``rho vol`` is a particle's mass); ``carry``: take the wall pressures as carried from the
+    fluid (before the first step)."""
+    nf, w1, slot, points = parts.nf, parts.w1, parts.slot, parts.points
+    n_parts = points.shape[0]
+    re_g, re_l, grad_model, lap_model, grad_coef, lap_coef = c.re_g, c.re_l, c.grad_model, c.lap_model, c.grad_coef, \
+        c.lap_coef
+    vol, nu, rho, floor = c.vol, c.nu, c.rho, c.floor
     D = X.shape[0]
     nm = 1 if D == 2 else 3
     out = np.zeros((n_parts, D + nm))
@@ -162,8 +195,7 @@ def wall_forces(X, U, P, kind, nf, w1, slot, n_parts, points, re_g, re_l, grad_m
         dims[a] = int((xs[a].max() - lo[a]) / h) + 1
     start, items = bin_static(xs, 0, m, lo, 1.0 / h, dims)
     re_g2, re_l2 = re_g * re_g, re_l * re_l
-    g0, g1 = g[0], g[1]
-    g2 = g[2] if D > 2 else 0.0
+    g0, g1, g2 = c.g0, c.g1, c.g2
     nbr = np.empty(m, np.int64)  # fluid neighbours of one wall particle
     near = np.empty(m, np.int64)  # carriers around one particle (P_min)
     Pl = P.copy()  # the pressures the sums read (the walls' carried before the first step)
