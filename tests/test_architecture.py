@@ -47,7 +47,14 @@ def _imports(mods: dict[str, Path]) -> dict[str, set[str]]:
     for m, f in mods.items():
         out = set()
         is_pkg = f.name == "__init__.py"
-        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+        tree = ast.parse(f.read_text(encoding="utf-8"))
+        # imports for the type checker only (``if TYPE_CHECKING:``) run at no import: no cycle, no layer
+        typing_only = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If)
+                       and isinstance(block.test, ast.Name) and block.test.id == "TYPE_CHECKING"
+                       for stmt in block.body for n in ast.walk(stmt)}
+        for node in ast.walk(tree):
+            if id(node) in typing_only:
+                continue
             names = []
             if isinstance(node, ast.ImportFrom):
                 base = node.module or ""
