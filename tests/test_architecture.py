@@ -47,7 +47,14 @@ def _imports(mods: dict[str, Path]) -> dict[str, set[str]]:
     for m, f in mods.items():
         out = set()
         is_pkg = f.name == "__init__.py"
-        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+        tree = ast.parse(f.read_text(encoding="utf-8"))
+        # imports under ``if TYPE_CHECKING:`` are for annotations only, never run: not edges
+        typing_only = {id(n) for t in ast.walk(tree) if isinstance(t, ast.If)
+                       and getattr(t.test, "id", getattr(t.test, "attr", None)) == "TYPE_CHECKING"
+                       for stmt in t.body for n in ast.walk(stmt)}
+        for node in ast.walk(tree):
+            if id(node) in typing_only:
+                continue
             names = []
             if isinstance(node, ast.ImportFrom):
                 base = node.module or ""
