@@ -9,7 +9,7 @@
 # virtual environment with emps's dependencies installed.
 set -u
 OLD=$1; NEW=$2; OUT=${3:-/tmp/probes_identity}
-rm -rf "$OUT"; mkdir -p "$OUT"
+rm -rf "$OUT"; mkdir -p "$OUT/old" "$OUT/new" "$OUT/resume"
 common="--overwrite --quiet --set output.vtu=false --set output.snapshots=false --set output.animation=false"
 variants=(
   "dambreak|dambreak --set time.end=0.1"
