@@ -326,22 +326,31 @@ def test_resumed_run_sums_the_loop_time_of_its_segments(tmp_path):
     assert again.summary["wall_time_s"] >= stored > 0
 
 
-def test_a_checkpoint_of_an_older_emps_without_the_newer_keys_resumes(reference, tmp_path):
-    """A checkpoint written before keys were added to the schema (here collision.model and
-    output.animation, added in this version) resumes: the missing keys take their defaults, which
-    do not change the run, instead of counting as changed keys (exit 2)."""
+def _copy_with_older_case(src, run, older):
+    """A copy of the run folder ``src`` in ``run`` whose checkpoints' resolved case is changed by
+    ``older(parameters)`` in place (as an older emps wrote it); returns ``run``."""
     import shutil
 
-    run = tmp_path / "run"
-    shutil.copytree(reference.out, run)
+    shutil.copytree(src, run)
     for f in checkpoint.checkpoint_files(run):
         with np.load(f, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
         meta = json.loads(str(arrays["meta"]))
-        del meta["parameters"]["collision"]["model"], meta["parameters"]["output"]["animation"]
+        older(meta["parameters"])
         arrays["meta"] = np.array(json.dumps(meta))
         with open(f, "wb") as fh:
             np.savez(fh, **arrays)
+    return run
+
+
+def test_a_checkpoint_of_an_older_emps_without_the_newer_keys_resumes(reference, tmp_path):
+    """A checkpoint written before keys were added to the schema (here collision.model and
+    output.animation, added in this version) resumes: the missing keys take their defaults, which
+    do not change the run, instead of counting as changed keys (exit 2)."""
+    def older(par):
+        del par["collision"]["model"], par["output"]["animation"]
+
+    run = _copy_with_older_case(reference.out, tmp_path / "run", older)
     r = emps.resume(run, overrides={"time.end": 0.12})
     assert r.status == "completed" and r.summary["resumed_at_steps"] == [reference.summary["steps"]]
     assert r.summary["t_end"] == pytest.approx(0.12)
@@ -351,24 +360,15 @@ def test_a_checkpoint_of_an_older_emps_with_every_models_keys_resumes(reference,
     """Older versions stored every model's keys in the resolved case, and the dynamic collision's
     range as ``collision.distance``: such a checkpoint resumes (the range under its new name, the
     keys its models did not read left out), and its run is the same."""
-    import shutil
-
-    run = tmp_path / "run"
-    shutil.copytree(reference.out, run)
-    for f in checkpoint.checkpoint_files(run):
-        with np.load(f, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        meta = json.loads(str(arrays["meta"]))
-        par = meta["parameters"]
+    def older(par):
         assert par["collision"]["model"] == "dynamic"
         c = par["collision"]
         par["collision"] = {"model": "dynamic", "distance": c["range"], "restitution": c["restitution"],
                             "background": c["background"], "background_min": c["background_min"]}
         par["density"] = {**par["density"], "diffusion": 0.1}
         par["surface"] = {**par["surface"], "asymmetry": 0.5}
-        arrays["meta"] = np.array(json.dumps(meta))
-        with open(f, "wb") as fh:
-            np.savez(fh, **arrays)
+
+    run = _copy_with_older_case(reference.out, tmp_path / "run", older)
     r = emps.resume(run, overrides={"time.end": 0.12})
     assert r.status == "completed" and r.summary["resumed_at_steps"] == [reference.summary["steps"]]
     assert r.summary["parameters"]["collision"]["range"] == 0.8
